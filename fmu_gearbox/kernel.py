@@ -26,13 +26,16 @@ DAMP_FADE = 1e-6  # m
 
 @njit(cache=CACHE)
 def _cell_force(k, d, dd, eta):
-    """(force, d force/d delta, d force/d delta') of a cell with approach d > 0."""
+    """(force, d force/d delta, d force/d delta') of a cell with approach d; zeros for an
+    open cell (d <= 0 or no compressive force). Written with selects, not branches, so that
+    loops over cells vectorise."""
     c = eta * k
-    if d < DAMP_FADE:
-        r = d / DAMP_FADE
-        f = k * d + c * r * dd
-        return f, k + c * dd / DAMP_FADE, c * r
-    return k * d + c * dd, k, c
+    fade = d < DAMP_FADE
+    r = d * (1.0 / DAMP_FADE) if fade else 1.0
+    f = k * d + c * r * dd
+    dfd = k + (c * dd * (1.0 / DAMP_FADE) if fade else 0.0)
+    on = (d > 0.0) & (f > 0.0)
+    return (f if on else 0.0), (dfd if on else 0.0), (c * r if on else 0.0)
 
 
 @njit(cache=CACHE)
@@ -64,7 +67,8 @@ def _interp(tab, f, s0, ds, s):
 @njit(cache=CACHE)
 def flank_cells(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varying, k_const,
                 tab_s0, tab_ds, tab_k, tab_e, p_bt, advance, out_s, out_z, out_k, out_e):
-    """Positions, stiffnesses and deviations of all cells at carrier angle phi.
+    """Positions, stiffnesses and deviations of all cells at carrier angle phi; outputs of
+    shape (F, n_pairs, n_slices).
 
     Moving contact lines: a cell is one slice of one tooth pair; its weight is the fraction of
     the slice's contact-line segment that lies inside the path of contact (a linear ramp of
@@ -80,66 +84,62 @@ def flank_cells(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varyi
 def flank_cells_masked(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varying,
                        k_const, tab_s0, tab_ds, tab_k, tab_e, p_bt, advance, skip, out_s,
                        out_z, out_k, out_e):
-    """flank_cells for the flanks with skip[f] False; skipped flanks get no cells."""
+    """flank_cells for the flanks with skip[f] False; skipped flanks get no cells.
+
+    Pair p of slice m sits at the p-th position of the tooth-pair lattice (pitch p_bt) at or
+    after the start of the ramp.
+    """
     F = s0.shape[0]
-    nz = z.shape[1]
-    npair = out_s.shape[2]
+    npair = out_s.shape[1]
+    nz = out_s.shape[2]
     ntab = tab_k.shape[1]
     for f in range(F):
         if skip[f]:
-            for m in range(nz):
-                for p in range(npair):
-                    out_k[f, m, p] = 0.0
+            out_k[f, :, :] = 0.0
             continue
         if not time_varying[f]:
             for m in range(nz):
-                out_s[f, m, 0] = kappa[f] * z[f, m]
-                out_z[f, m, 0] = z[f, m]
-                out_k[f, m, 0] = k_const[f]
-                out_e[f, m, 0] = 0.0
-                for p in range(1, npair):
-                    out_k[f, m, p] = 0.0
+                out_s[f, 0, m] = kappa[f] * z[f, m]
+                out_z[f, 0, m] = z[f, m]
+                out_k[f, 0, m] = k_const[f]
+                out_e[f, 0, m] = 0.0
+            out_k[f, 1:, :] = 0.0
             continue
         w = abs(kappa[f]) * dz[f]
-        inv_w = 1.0 / w if w > 0.0 else 0.0
+        ramp = w > 0.0
+        inv_w = 1.0 / w if ramp else 0.0
         inv_ds = 1.0 / tab_ds[f]
         line = s0[f] + sigma[f] * advance * phi
         lo = s_lo[f]
         hi = s_hi[f]
         lf = len_factor[f]
         t0 = tab_s0[f]
+        kap = kappa[f]
+        s_end = hi + 0.5 * w
         for m in range(nz):
-            base = line + kappa[f] * z[f, m]
+            base = line + kap * z[f, m]
             s = base + np.ceil((lo - 0.5 * w - base) / p_bt) * p_bt
             for p in range(npair):
-                out_s[f, m, p] = s
-                out_z[f, m, p] = z[f, m]
-                if w > 0.0:
-                    ya = (s - lo) * inv_w + 0.5
-                    yb = (s - hi) * inv_w + 0.5
-                    ya = 0.0 if ya < 0.0 else (1.0 if ya > 1.0 else ya)
-                    yb = 0.0 if yb < 0.0 else (1.0 if yb > 1.0 else yb)
-                    act = ya - yb
-                else:
-                    act = 1.0 if (s >= lo and s <= hi) else 0.0
+                out_s[f, p, m] = s
+                out_z[f, p, m] = z[f, m]
+                act = 0.0
+                if s <= s_end:  # else this pair and the next are past the path of contact
+                    if ramp:
+                        ya = min(max((s - lo) * inv_w + 0.5, 0.0), 1.0)
+                        yb = min(max((s - hi) * inv_w + 0.5, 0.0), 1.0)
+                        act = ya - yb
+                    elif s >= lo:
+                        act = 1.0
                 if act > 0.0:
-                    u = (s - t0) * inv_ds
-                    if u <= 0.0:
-                        kk = tab_k[f, 0]
-                        ee = tab_e[f, 0]
-                    elif u >= ntab - 1:
-                        kk = tab_k[f, ntab - 1]
-                        ee = tab_e[f, ntab - 1]
-                    else:
-                        i = int(u)
-                        c = u - i
-                        kk = tab_k[f, i] + c * (tab_k[f, i + 1] - tab_k[f, i])
-                        ee = tab_e[f, i] + c * (tab_e[f, i + 1] - tab_e[f, i])
-                    out_k[f, m, p] = act * lf * kk
-                    out_e[f, m, p] = ee
+                    u = min(max((s - t0) * inv_ds, 0.0), ntab - 1.0)
+                    i = min(int(u), ntab - 2)
+                    c = u - i
+                    out_k[f, p, m] = act * lf * (tab_k[f, i] + c * (tab_k[f, i + 1] -
+                                                                     tab_k[f, i]))
+                    out_e[f, p, m] = tab_e[f, i] + c * (tab_e[f, i + 1] - tab_e[f, i])
                 else:
-                    out_k[f, m, p] = 0.0
-                    out_e[f, m, p] = 0.0
+                    out_k[f, p, m] = 0.0
+                    out_e[f, p, m] = 0.0
                 s += p_bt
 
 
@@ -155,53 +155,69 @@ def flank_kinematics(x, fl_dofs, fl_G, out_g):
             out_g[f, c] = acc
 
 
-@njit(cache=CACHE)
-def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, out_fm, out_S, out_active):
+@njit(cache=CACHE, fastmath={"reassoc", "contract"})
+def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S, out_active):
     """Flank force moments (sum f, sum f s, sum f z) and tangent S = sum w b b^T.
 
     wk, wc: weights of stiffness and damping in the tangent (statics: 1, 0; Newmark:
-    beta h^2, gamma h). Returns the number of loaded cells.
+    beta h^2, gamma h). Flanks with skip[f] have no cells. Returns the number of loaded cells.
+    The cell loop has no branches (open cells and empty slots contribute zeros), so it
+    vectorises; the sums are reassociated, which changes results only at rounding level.
     """
     F = cs.shape[0]
-    nz = cs.shape[1]
-    npair = cs.shape[2]
+    npair = cs.shape[1]
+    nz = cs.shape[2]
     total = 0
     for f in range(F):
+        out_S[f, :, :] = 0.0
+        out_fm[f, :] = 0.0
+        out_active[f] = 0
+        if skip[f]:
+            continue
+        g0 = g[f, 0] - gap[f]
+        g1 = g[f, 1]
+        g2 = g[f, 2]
+        h0 = gd[f, 0]
+        h1 = gd[f, 1]
+        h2 = gd[f, 2]
+        et = eta[f]
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
-        for a in range(3):
-            for b in range(3):
-                out_S[f, a, b] = 0.0
+        s00 = 0.0
+        s01 = 0.0
+        s02 = 0.0
+        s11 = 0.0
+        s12 = 0.0
+        s22 = 0.0
         n_act = 0
-        for m in range(nz):
-            for p in range(npair):
-                k = ck[f, m, p]
-                if k <= 0.0:
-                    continue
-                s = cs[f, m, p]
-                zz = cz[f, m, p]
-                d = g[f, 0] + g[f, 1] * s + g[f, 2] * zz - ce[f, m, p] - gap[f]
-                if d <= 0.0:
-                    continue
-                dd = gd[f, 0] + gd[f, 1] * s + gd[f, 2] * zz
-                fi, dfd, dfdd = _cell_force(k, d, dd, eta[f])
-                if fi <= 0.0:
-                    continue
-                n_act += 1
+        for p in range(npair):
+            for m in range(nz):
+                s = cs[f, p, m]
+                zz = cz[f, p, m]
+                d = g0 + g1 * s + g2 * zz - ce[f, p, m]
+                dd = h0 + h1 * s + h2 * zz
+                fi, dfd, dfdd = _cell_force(ck[f, p, m], d, dd, et)
+                n_act += 1 if fi > 0.0 else 0
                 f0 += fi
                 f1 += fi * s
                 f2 += fi * zz
                 w = wk * dfd + wc * dfdd
-                out_S[f, 0, 0] += w
-                out_S[f, 0, 1] += w * s
-                out_S[f, 0, 2] += w * zz
-                out_S[f, 1, 1] += w * s * s
-                out_S[f, 1, 2] += w * s * zz
-                out_S[f, 2, 2] += w * zz * zz
-        out_S[f, 1, 0] = out_S[f, 0, 1]
-        out_S[f, 2, 0] = out_S[f, 0, 2]
-        out_S[f, 2, 1] = out_S[f, 1, 2]
+                s00 += w
+                s01 += w * s
+                s02 += w * zz
+                s11 += w * s * s
+                s12 += w * s * zz
+                s22 += w * zz * zz
+        out_S[f, 0, 0] = s00
+        out_S[f, 0, 1] = s01
+        out_S[f, 1, 0] = s01
+        out_S[f, 0, 2] = s02
+        out_S[f, 2, 0] = s02
+        out_S[f, 1, 1] = s11
+        out_S[f, 1, 2] = s12
+        out_S[f, 2, 1] = s12
+        out_S[f, 2, 2] = s22
         out_fm[f, 0] = f0
         out_fm[f, 1] = f1
         out_fm[f, 2] = f2
@@ -280,7 +296,8 @@ def internal_forces(x, v, K, C, fl_dofs, fl_G, cs, cz, ck, ce, gap, eta, wk, wc,
         out[i] = acc
     flank_kinematics(x, fl_dofs, fl_G, g)
     flank_kinematics(v, fl_dofs, fl_G, gd)
-    nact = contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, fm, S, active)
+    nact = contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc,
+                          np.zeros(cs.shape[0], np.bool_), fm, S, active)
     scatter_flank_forces(fm, fl_dofs, fl_G, out)
     rotating_frame_forces(x, v, v[ic], acc_c, x[ic], b_off, b_m, b_jd, b_jp, b_k, b_rad,
                           b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity, out)
@@ -378,6 +395,146 @@ def _csr_matvec(indptr, indices, data, x, out, scale, accumulate):
             out[i] = scale * acc
 
 
+@njit(cache=CACHE, fastmath={"reassoc", "contract"})
+def _matvec(A, x, out):
+    """out = A x (dense). Reassociation lets LLVM vectorise the row sums; no NaN/Inf
+    assumptions are made, so non-finite states are still detected."""
+    n = A.shape[0]
+    m = A.shape[1]
+    for i in range(n):
+        acc = 0.0
+        for j in range(m):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@njit(cache=CACHE)
+def _gather_active(y, fl_dofs, fl_G, active, out):
+    """out[3f:3f+3] = G_f^T y on loaded flanks (= U^T y; U is sparse, 12 rows per flank)."""
+    F = fl_dofs.shape[0]
+    for f in range(F):
+        if active[f] == 0:
+            continue
+        for c in range(3):
+            acc = 0.0
+            for i in range(12):
+                acc += fl_G[f, i, c] * y[fl_dofs[f, i]]
+            out[3 * f + c] = acc
+
+
+@njit(cache=CACHE)
+def _chol3(S, L):
+    """L L^T = S for a symmetric positive semi-definite 3 x 3 S (a pivot that rounding leaves
+    at or below 1e-12 of its diagonal gets a zero column). False if S is indefinite."""
+    for i in range(3):
+        for j in range(3):
+            L[i, j] = 0.0
+    for j in range(3):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if d <= 1e-12 * abs(S[j, j]):
+            if d < -1e-9 * abs(S[j, j]) - 1e-300:
+                return False
+            continue
+        ljj = np.sqrt(d)
+        L[j, j] = ljj
+        for i in range(j + 1, 3):
+            acc = S[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / ljj
+    return True
+
+
+@njit(cache=CACHE)
+def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
+    """As woodbury_core, in the symmetric form for positive semi-definite flank tangents:
+    with S_f = L_f L_f^T, out = y - W L (I + L^T Q L)^{-1} L^T z; the capacitance matrix is
+    symmetric positive definite (eigenvalues >= 1), so a Cholesky factorisation of half the
+    cost of a pivoted LU serves. False (nothing written) if a tangent is indefinite
+    (damping fade-in of a fast-separating cell): then use woodbury_core."""
+    n = y.shape[0]
+    F = S.shape[0]
+    na = 0
+    for f in range(F):
+        if active[f] > 0:
+            if not _chol3(S[f], ws_L[na]):
+                return False
+            ws_idx[na] = f
+            na += 1
+    if na == 0:
+        for i in range(n):
+            out[i] = y[i]
+        return True
+    m = 3 * na
+    T = np.empty((3, 3))
+    for a in range(na):
+        fa = ws_idx[a]
+        La = ws_L[a]
+        for b in range(a + 1):
+            fb = ws_idx[b]
+            Lb = ws_L[b]
+            # T = Q_ab L_b, then block (a, b) = L_a^T T  (L lower triangular)
+            for r in range(3):
+                for c in range(3):
+                    acc = 0.0
+                    for k in range(c, 3):
+                        acc += Q[3 * fa + r, 3 * fb + k] * Lb[k, c]
+                    T[r, c] = acc
+            for r in range(3):
+                for c in range(3):
+                    acc = 0.0
+                    for k in range(r, 3):
+                        acc += La[k, r] * T[k, c]
+                    ws_A[3 * a + r, 3 * b + c] = acc
+        for r in range(3):
+            acc = 0.0
+            for k in range(r, 3):
+                acc += La[k, r] * z[3 * fa + k]
+            ws_b[3 * a + r] = acc
+            ws_A[3 * a + r, 3 * a + r] += 1.0
+    # Cholesky of the lower triangle in place, then forward and back substitution
+    for j in range(m):
+        d = ws_A[j, j]
+        for k in range(j):
+            d -= ws_A[j, k] * ws_A[j, k]
+        d = np.sqrt(d)
+        ws_A[j, j] = d
+        for i in range(j + 1, m):
+            acc = ws_A[i, j]
+            for k in range(j):
+                acc -= ws_A[i, k] * ws_A[j, k]
+            ws_A[i, j] = acc / d
+    for i in range(m):
+        acc = ws_b[i]
+        for k in range(i):
+            acc -= ws_A[i, k] * ws_b[k]
+        ws_b[i] = acc / ws_A[i, i]
+    for i in range(m - 1, -1, -1):
+        acc = ws_b[i]
+        for k in range(i + 1, m):
+            acc -= ws_A[k, i] * ws_b[k]
+        ws_b[i] = acc / ws_A[i, i]
+    # u = L w per flank, out = y - W_A u
+    u = np.empty(m)
+    for a in range(na):
+        La = ws_L[a]
+        for r in range(3):
+            acc = 0.0
+            for k in range(r + 1):
+                acc += La[r, k] * ws_b[3 * a + k]
+            u[3 * a + r] = acc
+    for i in range(n):
+        acc = y[i]
+        for a in range(na):
+            fa = ws_idx[a]
+            for c in range(3):
+                acc -= W[i, 3 * fa + c] * u[3 * a + c]
+        out[i] = acc
+    return True
+
+
 @njit(cache=CACHE)
 def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
                   speed_vec, phi_f, w_f0, w_f1, torque_dofs, tau_f0, tau_f1,
@@ -423,6 +580,7 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
     ws_b = np.empty(3 * F)
     ws_idx = np.empty(F, np.int64)
     ws_piv = np.empty(3 * F, np.int64)
+    ws_L = np.empty((F, 3, 3))
     prev_active = np.empty(F, np.int64)
     wk = (1.0 + alpha) * beta * h * h
     wc = (1.0 + alpha) * gamma * h
@@ -470,7 +628,7 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
                 _csr_matvec(Ki, Kj, Kv, x, fint, 1.0, False)
                 _csr_matvec(Ci, Cj, Cv, v, fint, 1.0, True)
                 flank_kinematics(v, fl_dofs, fl_G, gd)
-                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, fm, S, active)
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
                 scatter_flank_forces(fm, fl_dofs, fl_G, fint)
                 for i in range(n):
                     frot[i] = 0.0
@@ -480,25 +638,17 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
                 for i in range(n):
                     r[i] = -(r[i] + (1.0 + alpha) * (fint[i] + frot[i] - fext[i]) -
                              alpha * fprev[i])
-                for i in range(n):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += J0inv[i, j] * r[j]
-                    y[i] = acc
-                for f in range(F):
-                    if active[f] == 0:
-                        continue
-                    for c in range(3 * f, 3 * f + 3):
-                        acc = 0.0
-                        for i in range(n):
-                            acc += W[i, c] * r[i]
-                        z[c] = acc
+                _matvec(J0inv, r, y)
+                _gather_active(y, fl_dofs, fl_G, active, z)
             else:
-                # residual after an exact Newton step: U rho + r_rot (docstring)
-                flank_kinematics(x, fl_dofs, fl_G, g)
-                flank_kinematics(v, fl_dofs, fl_G, gd)
+                # residual after an exact Newton step: U rho + r_rot (docstring); the flank
+                # kinematics are linear, so they follow the correction
                 flank_kinematics(da, fl_dofs, fl_G, gda)
-                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, fm, S, active)
+                for f in range(F):
+                    for c in range(3):
+                        g[f, c] += bh2 * gda[f, c]
+                        gd[f, c] += gh * gda[f, c]
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
                 for f in range(F):
                     for c in range(3):
                         acc = (1.0 + alpha) * (fm[f, c] - fm_old[f, c])
@@ -514,16 +664,13 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
                     frot[i] = frot_new[i]
                 # y = J0^{-1}(U rho + r_rot), z = U^T y; rho vanishes on flanks unloaded in
                 # both iterations, z is needed on flanks loaded now
-                for i in range(n):
-                    acc = 0.0
-                    for f in range(F):
-                        if prev_active[f] == 0 and active[f] == 0:
-                            continue
-                        for c in range(3 * f, 3 * f + 3):
-                            acc += W[i, c] * rho[c]
-                    for j in range(n):
-                        acc += J0inv[i, j] * r[j]
-                    y[i] = acc
+                for f in range(F):
+                    if prev_active[f] == 0 and active[f] == 0:
+                        continue
+                    for i in range(12):
+                        r[fl_dofs[f, i]] += fl_G[f, i, 0] * rho[3 * f] + \
+                            fl_G[f, i, 1] * rho[3 * f + 1] + fl_G[f, i, 2] * rho[3 * f + 2]
+                _matvec(J0inv, r, y)
                 # same active set: the step was exact but for the small rotating-frame (and
                 # damping fade-in) terms; J0^{-1} (no mesh stiffness) over-estimates the
                 # correction they need, so if even that is below the tolerance we are done
@@ -543,26 +690,15 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
                         stats[0] += 1
                         converged = True
                         break
-                for f2 in range(F):
-                    if active[f2] == 0:
-                        continue
-                    for c in range(3 * f2, 3 * f2 + 3):
-                        acc = 0.0
-                        for f in range(F):
-                            if prev_active[f] == 0 and active[f] == 0:
-                                continue
-                            for d in range(3 * f, 3 * f + 3):
-                                acc += Q[c, d] * rho[d]
-                        for i in range(n):
-                            acc += W[i, c] * r[i]
-                        z[c] = acc
+                _gather_active(y, fl_dofs, fl_G, active, z)
             for f in range(F):
                 prev_active[f] = active[f]
                 for c in range(3):
                     fm_old[f, c] = fm[f, c]
                     for k in range(3):
                         S_old[f, c, k] = S[f, c, k]
-            woodbury_core(y, z, W, Q, S, active, da, ws_A, ws_b, ws_idx, ws_piv)
+            if not woodbury_sym(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx):
+                woodbury_core(y, z, W, Q, S, active, da, ws_A, ws_b, ws_idx, ws_piv)
             dmax = 0.0
             for i in range(n):
                 a[i] += da[i]
@@ -609,8 +745,8 @@ def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl
     carrier-fixed frame are signed so that drive-flank load is positive (F_r separating).
     """
     F = fl_dofs.shape[0]
-    nz = cs.shape[1]
-    npair = cs.shape[2]
+    npair = cs.shape[1]
+    nz = cs.shape[2]
     nm = 2 * n_planets
     for i in range(out.shape[0]):
         for c in range(out.shape[1]):
@@ -627,12 +763,12 @@ def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl
         ftot = 0.0
         for s_i in range(nz):
             for p in range(npair):
-                k = ck[f, s_i, p]
+                k = ck[f, p, s_i]
                 if k <= 0.0:
                     continue
-                s = cs[f, s_i, p]
-                zz = cz[f, s_i, p]
-                d = g[f, 0] + g[f, 1] * s + g[f, 2] * zz - ce[f, s_i, p] - gap[f]
+                s = cs[f, p, s_i]
+                zz = cz[f, p, s_i]
+                d = g[f, 0] + g[f, 1] * s + g[f, 2] * zz - ce[f, p, s_i] - gap[f]
                 if d <= 0.0:
                     continue
                 dd = gd[f, 0] + gd[f, 1] * s + gd[f, 2] * zz

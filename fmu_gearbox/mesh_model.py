@@ -285,20 +285,6 @@ def _replace(fl: FlankSet, **kw) -> FlankSet:
     return replace(fl, **kw)
 
 
-def flank_cells_numpy(fl: FlankSet, phi: float):
-    """Cells of all flanks at carrier angle phi: s, z, k, e arrays of shape (F, n_z, n_pairs)."""
-    from .kernel_cache import kernel
-    F, nz, npair = fl.n_flanks, fl.n_slices, fl.n_pairs
-    s = np.zeros((F, nz, npair))
-    zc = np.zeros((F, nz, npair))
-    k = np.zeros((F, nz, npair))
-    e = np.zeros((F, nz, npair))
-    kernel.flank_cells(phi, fl.s0, fl.sigma, fl.s_lo, fl.s_hi, fl.kappa, fl.z, fl.dz, fl.len_factor,
-                fl.time_varying, fl.k_const, fl.tab_s0, fl.tab_ds, fl.tab_k, fl.tab_e,
-                fl.p_bt, fl.advance, s, zc, k, e)
-    return s, zc, k, e
-
-
 def build_flanks_lumped(ld: LumpedData) -> FlankSet:
     """Flanks of a published lumped model: one constant cell per flank at the pitch point."""
     n = ld.n_planets

@@ -159,10 +159,11 @@ class Simulator:
             self._csr += [c.indptr.astype(np.int64), c.indices.astype(np.int64),
                           c.data.astype(float)]
         F, nz, npair = fl.n_flanks, fl.n_slices, fl.n_pairs
-        self.cs = np.zeros((F, nz, npair))
-        self.cz = np.zeros((F, nz, npair))
-        self.ck = np.zeros((F, nz, npair))
-        self.ce = np.zeros((F, nz, npair))
+        # cells (flank, tooth pair, slice): the slice index is the fast one (kernel.flank_cells)
+        self.cs = np.zeros((F, npair, nz))
+        self.cz = np.zeros((F, npair, nz))
+        self.ck = np.zeros((F, npair, nz))
+        self.ce = np.zeros((F, npair, nz))
         self.g = np.zeros((F, 3))
         self.gd = np.zeros((F, 3))
         self.fm = np.zeros((F, 3))
