@@ -39,19 +39,6 @@ def _cell_force(k, d, dd, eta):
 
 
 @njit(cache=CACHE)
-def _ramp(x, w):
-    """CDF of a uniform distribution of width w centred on 0 (step for w = 0)."""
-    if w <= 0.0:
-        return 1.0 if x >= 0.0 else 0.0
-    y = x / w + 0.5
-    if y <= 0.0:
-        return 0.0
-    if y >= 1.0:
-        return 1.0
-    return y
-
-
-@njit(cache=CACHE)
 def _interp(tab, f, s0, ds, s):
     n = tab.shape[1]
     u = (s - s0) / ds
@@ -153,6 +140,15 @@ def flank_kinematics(x, fl_dofs, fl_G, out_g):
             for i in range(12):
                 acc += fl_G[f, i, c] * x[fl_dofs[f, i]]
             out_g[f, c] = acc
+
+
+@njit(cache=CACHE)
+def back_flanks_out_of_reach(g, back, reach, gap, out):
+    """out[f] = back flank f cannot touch: its largest possible approach (g0 + |g1| s_max +
+    |g2| z_max) is 10 um short of the backlash. Such flanks get no cells."""
+    for f in range(g.shape[0]):
+        out[f] = back[f] and (g[f, 0] + abs(g[f, 1]) * reach[f, 0] +
+                              abs(g[f, 2]) * reach[f, 1] - gap[f] < -1e-5)
 
 
 @njit(cache=CACHE, fastmath={"reassoc", "contract"})
@@ -447,7 +443,7 @@ def _chol3(S, L):
     return True
 
 
-@njit(cache=CACHE)
+@njit(cache=CACHE, fastmath={"reassoc", "contract"})
 def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
     """As woodbury_core, in the symmetric form for positive semi-definite flank tangents:
     with S_f = L_f L_f^T, out = y - W L (I + L^T Q L)^{-1} L^T z; the capacitance matrix is
@@ -536,7 +532,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
 
 
 @njit(cache=CACHE)
-def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
+def newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
                   speed_vec, phi_f, w_f0, w_f1, torque_dofs, tau_f0, tau_f1,
                   fl_dofs, fl_G, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
                   fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
@@ -614,9 +610,7 @@ def newmark_steps(n_steps, h, t, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_
             x[i] = xn[i] + h * vn[i] + h * h * 0.5 * an[i]
             v[i] = vn[i] + h * an[i]
         flank_kinematics(x, fl_dofs, fl_G, g)
-        for f in range(F):
-            skip[f] = back[f] and (g[f, 0] + abs(g[f, 1]) * reach[f, 0] +
-                                   abs(g[f, 2]) * reach[f, 1] - gap[f] < -1e-5)
+        back_flanks_out_of_reach(g, back, reach, gap, skip)
         flank_cells_masked(x[ic], fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
                            fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
                            p_bt, advance, skip, cs, cz, ck, ce)
@@ -896,3 +890,287 @@ def body_outputs(x, v, phi_f, w_speed, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof,
             out[o + 4] = s * f[3] + c * f[4]
             o += 5
     out[o] = diss
+
+
+@njit(cache=CACHE)
+def kgamma_update(phi, f_sp, buf, idx, last, window):
+    """Record the planets' sun-mesh forces f_sp at carrier angle phi for the cycle-mean K_gamma.
+
+    buf rows [phi, running integrals of f_sp over phi] from row idx[0] to idx[1] - 1 (the caller
+    leaves room for one more row); idx[2] = 1 once last holds the previous forces. A carrier
+    that stands or turns back restarts the window; rows older than one window (carrier angle
+    2 pi / z_r) are dropped but one, which the interpolation at the window start needs.
+    """
+    n = f_sp.shape[0]
+    if idx[2] == 0 or idx[1] == idx[0] or phi - buf[idx[1] - 1, 0] <= 0.0:
+        buf[0, 0] = phi
+        for j in range(n):
+            buf[0, 1 + j] = 0.0
+        idx[0] = 0
+        idx[1] = 1
+    else:
+        e = idx[1]
+        dphi = phi - buf[e - 1, 0]
+        buf[e, 0] = phi
+        for j in range(n):
+            buf[e, 1 + j] = buf[e - 1, 1 + j] + 0.5 * (f_sp[j] + last[j]) * dphi
+        idx[1] = e + 1
+        start = phi - window
+        while idx[1] - idx[0] > 2 and buf[idx[0] + 1, 0] <= start:
+            idx[0] += 1
+    for j in range(n):
+        last[j] = f_sp[j]
+    idx[2] = 1
+
+
+@njit(cache=CACHE)
+def kgamma_cycle_mean(buf, idx, last, window):
+    """K_gamma from the sun-mesh forces averaged over the last mesh cycle (trapezoid in
+    carrier angle); from the last forces until a full cycle has been seen."""
+    n = last.shape[0]
+    s = idx[0]
+    e = idx[1]
+    mean = np.empty(n)
+    start = buf[e - 1, 0] - window
+    if e - s < 3 or buf[s, 0] > start:
+        for j in range(n):
+            mean[j] = last[j]
+    else:
+        w = (start - buf[s, 0]) / (buf[s + 1, 0] - buf[s, 0])
+        for j in range(n):
+            c0 = buf[s, 1 + j]
+            mean[j] = (buf[e - 1, 1 + j] - (c0 + w * (buf[s + 1, 1 + j] - c0))) / window
+    return _kgamma(mean)
+
+
+@njit(cache=CACHE)
+def _kgamma(f):
+    """max / mean of the planets' forces (0 without load)."""
+    avg = 0.0
+    mx = f[0]
+    for j in range(f.shape[0]):
+        avg += f[j]
+        mx = max(mx, f[j])
+    avg /= f.shape[0]
+    return mx / avg if avg > 0.0 else 0.0
+
+
+@njit(cache=CACHE)
+def assemble_outputs(mo, bo, diss, y):
+    """Output vector (solver.output_names) from mesh outputs mo (2N, fields), body outputs bo
+    and the mesh dissipation; kpi.K_gamma (cycle mean) is left at the instantaneous value."""
+    N = mo.shape[0] // 2
+    nf = mo.shape[1]
+    k = 0
+    for i in range(8):
+        y[k] = bo[i]
+        k += 1
+    for m in range(2 * N):
+        for c in range(nf):
+            y[k] = mo[m, c]
+            k += 1
+    for i in range(8, bo.shape[0] - 1):
+        y[k] = bo[i]
+        k += 1
+    kg = _kgamma(mo[:N, 0])
+    y[k] = kg
+    y[k + 1] = kg
+    y[k + 2] = bo[bo.shape[0] - 1] + diss
+
+
+@njit(cache=CACHE)
+def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z,
+               fl_dz, fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
+               advance, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
+               fl_hand, gap, eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic,
+               i_sun, ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck, ce, mo,
+               bo, y):
+    """All outputs at state (x, v, phi_f) with inputs u = [w_c, tau_c, w_s, tau_s]: cells at
+    the carrier angle, mesh and body outputs, assembled into y (see assemble_outputs)."""
+    F = fl_dofs.shape[0]
+    g = np.empty((F, 3))
+    skip = np.empty(F, np.bool_)
+    flank_kinematics(x, fl_dofs, fl_G, g)
+    back_flanks_out_of_reach(g, fl_back, reach, gap, skip)
+    flank_cells_masked(x[ic], fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz, fl_len,
+                       fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, advance,
+                       skip, cs, cz, ck, ce)
+    diss = np.zeros(1)
+    mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
+                 fl_hand, cs, cz, ck, ce, gap, eta, fl_tab_k, fl_tab_s0, fl_tab_ds, beta_b,
+                 mo.shape[0] // 2, mo, diss)
+    w = np.empty(speed_src.shape[0])
+    for q in range(speed_src.shape[0]):
+        w[q] = u[speed_src[q]]
+    body_outputs(x, v, phi_f, w, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic, i_sun,
+                 ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, bo)
+    assemble_outputs(mo, bo, diss[0], y)
+
+
+# --- one-call entry point --------------------------------------------------------------
+# Calling a compiled function costs ~60 ns per array argument (type check and unboxing):
+# ~7 us per communication step for the ~110 arrays of a step and its outputs. The model's
+# constant arrays therefore travel packed into one float and one int buffer with a layout
+# table (offset and shape per field), and the entry point unpacks views (no copies).
+# The order of the fields here is the order of the tuples _unpack_* return.
+REAL_FIELDS = (
+    ("M", 2), ("K", 2), ("C", 2), ("Mv", 1), ("Kv", 1), ("Cv", 1), ("fext_base", 1),
+    ("fext_k", 1), ("fext_c", 1), ("speed_vec", 2), ("fl_G", 3), ("fl_s0", 1),
+    ("fl_sigma", 1), ("fl_slo", 1), ("fl_shi", 1), ("fl_kappa", 1), ("fl_z", 2), ("fl_dz", 1),
+    ("fl_len", 1), ("fl_kc", 1), ("fl_tab_s0", 1), ("fl_tab_ds", 1), ("fl_tab_k", 2),
+    ("fl_tab_e", 2), ("gap", 1), ("eta", 1), ("reach", 2), ("b_m", 1), ("b_jd", 1),
+    ("b_jp", 1), ("b_k", 1), ("b_rad", 1), ("b_cxy", 1), ("b_ctilt", 1), ("b_rot_c", 1),
+    ("b_rot_s", 1), ("gravity", 1), ("dof_scale", 1), ("fl_normal", 2), ("fl_er", 2),
+    ("fl_et", 2), ("fl_hand", 1), ("sh_tq", 2), ("sh_k", 1), ("sh_c", 1), ("Bp", 3), ("kb", 2),
+    ("cb", 2), ("sup_k", 2), ("sup_c", 2),
+    # p_bt, advance, alpha, beta, gamma, tol, beta_b, ratio, kg_window
+    ("scalars", 1),
+)
+INT_FIELDS = (
+    ("Mi", 1), ("Mj", 1), ("Ki", 1), ("Kj", 1), ("Ci", 1), ("Cj", 1), ("torque_dofs", 1),
+    ("fl_dofs", 2), ("fl_tv", 1), ("fl_back", 1), ("b_off", 1), ("fl_mesh", 1),
+    ("fl_planet", 1), ("sh_mode", 1), ("sh_q", 1), ("sh_dof", 1), ("sup_off", 1),
+    ("speed_src", 1), ("torque_src", 1),
+    # ic (carrier angle dof), max_iter, i_sun, ring_thz
+    ("iscalars", 1),
+)
+
+
+def pack(fields, values: dict, dtype):
+    """(buffer, layout) of the named arrays in ``fields`` order; layout rows (offset, shape)."""
+    parts, lay, off = [], np.zeros((len(fields), 4), np.int64), 0
+    for i, (name, ndim) in enumerate(fields):
+        arr = np.ascontiguousarray(values[name], dtype=dtype)
+        if arr.ndim != ndim:
+            raise ValueError(f"kernel field {name}: {arr.ndim}-d array, expected {ndim}-d")
+        lay[i, 0] = off
+        lay[i, 1:1 + ndim] = arr.shape
+        parts.append(arr.ravel())
+        off += arr.size
+    return np.concatenate(parts) if parts else np.zeros(0, dtype), lay
+
+
+@njit(cache=CACHE)
+def _v1(b, lay, k):
+    o = lay[k, 0]
+    return b[o:o + lay[k, 1]]
+
+
+@njit(cache=CACHE)
+def _v2(b, lay, k):
+    o = lay[k, 0]
+    return b[o:o + lay[k, 1] * lay[k, 2]].reshape((lay[k, 1], lay[k, 2]))
+
+
+@njit(cache=CACHE)
+def _v3(b, lay, k):
+    o = lay[k, 0]
+    return b[o:o + lay[k, 1] * lay[k, 2] * lay[k, 3]].reshape((lay[k, 1], lay[k, 2],
+                                                               lay[k, 3]))
+
+
+@njit(cache=CACHE)
+def _unpack_real(b, L):
+    return (_v2(b, L, 0), _v2(b, L, 1), _v2(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
+            _v1(b, L, 6), _v1(b, L, 7), _v1(b, L, 8), _v2(b, L, 9), _v3(b, L, 10),
+            _v1(b, L, 11), _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v1(b, L, 15),
+            _v2(b, L, 16), _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19), _v1(b, L, 20),
+            _v1(b, L, 21), _v2(b, L, 22), _v2(b, L, 23), _v1(b, L, 24), _v1(b, L, 25),
+            _v2(b, L, 26), _v1(b, L, 27), _v1(b, L, 28), _v1(b, L, 29), _v1(b, L, 30),
+            _v1(b, L, 31), _v1(b, L, 32), _v1(b, L, 33), _v1(b, L, 34), _v1(b, L, 35),
+            _v1(b, L, 36), _v1(b, L, 37), _v2(b, L, 38), _v2(b, L, 39), _v2(b, L, 40),
+            _v1(b, L, 41), _v2(b, L, 42), _v1(b, L, 43), _v1(b, L, 44), _v3(b, L, 45),
+            _v2(b, L, 46), _v2(b, L, 47), _v2(b, L, 48), _v2(b, L, 49), _v1(b, L, 50))
+
+
+@njit(cache=CACHE)
+def _unpack_int(b, L):
+    return (_v1(b, L, 0), _v1(b, L, 1), _v1(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
+            _v1(b, L, 6), _v2(b, L, 7), _v1(b, L, 8), _v1(b, L, 9), _v1(b, L, 10),
+            _v1(b, L, 11), _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v1(b, L, 15),
+            _v1(b, L, 16), _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19))
+
+
+@njit(cache=CACHE)
+def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, rl, ib, il,
+                    cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, y):
+    """n_steps implicit steps (newmark_steps) with inputs u = [w_c, tau_c, w_s, tau_s] ramped
+    from u0 to u1, then all outputs into y with the cycle-mean K_gamma; rb/rl and ib/il are the
+    packed model (REAL_FIELDS, INT_FIELDS). Returns newmark_steps' code; y is written only on
+    success."""
+    (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
+     fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
+     gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
+     dof_scale, fl_normal, fl_er, fl_et, fl_hand, sh_tq, sh_k, sh_c, Bp, kb, cb, sup_k, sup_c,
+     sc) = _unpack_real(rb, rl)
+    (Mi, Mj, Ki, Kj, Ci, Cj, torque_dofs, fl_dofs, tv_i, back_i, b_off, fl_mesh, fl_planet,
+     sh_mode, sh_q, sh_dof, sup_off, speed_src, torque_src, isc) = _unpack_int(ib, il)
+    p_bt, adv, alpha, beta, gamma, tol, beta_b, ratio, window = (sc[0], sc[1], sc[2], sc[3],
+                                                                 sc[4], sc[5], sc[6], sc[7],
+                                                                 sc[8])
+    ic, max_iter, i_sun, ring_thz = isc[0], isc[1], isc[2], isc[3]
+    tv = tv_i != 0
+    back = back_i != 0
+    F = fl_dofs.shape[0]
+    ns = speed_src.shape[0]
+    nt = torque_src.shape[0]
+    w0 = np.empty(ns)
+    w1 = np.empty(ns)
+    for q in range(ns):
+        w0[q] = u0[speed_src[q]]
+        w1[q] = u1[speed_src[q]]
+    t0 = np.empty(nt)
+    t1 = np.empty(nt)
+    for q in range(nt):
+        t0[q] = u0[torque_src[q]]
+        t1[q] = u1[torque_src[q]]
+    g = np.empty((F, 3))
+    gd = np.empty((F, 3))
+    fm = np.empty((F, 3))
+    S = np.empty((F, 3, 3))
+    active = np.zeros(F, np.int64)
+    rc = newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k,
+                       fext_c, speed_vec, phi_f, w0, w1, torque_dofs, t0, t1, fl_dofs, fl_G,
+                       fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz, fl_len, tv,
+                       fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, adv, gap, eta,
+                       back, reach, ic, b_off, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt,
+                       b_rot_c, b_rot_s, gravity, alpha, beta, gamma, max_iter, tol, dof_scale,
+                       cs, cz, ck, ce, g, gd, fm, S, active, fprev, stats, Mi, Mj, Mv, Ki, Kj,
+                       Kv, Ci, Cj, Cv)
+    if rc != 0:
+        return rc
+    N = Bp.shape[0]
+    mo = np.empty((2 * N, 9))
+    bo = np.empty(8 + 5 * N + 13 + 1)
+    outputs_at(x, v, phi_f, u1, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z,
+               fl_dz, fl_len, tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, adv,
+               fl_dofs, fl_G, fl_mesh, back, fl_planet, fl_normal, fl_er, fl_et, fl_hand, gap,
+               eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic, i_sun,
+               ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck, ce, mo, bo, y)
+    f_sp = np.empty(N)
+    for j in range(N):
+        f_sp[j] = mo[j, 0]
+    kgamma_update(x[ic], f_sp, kg_buf, kg_idx, kg_last, window)
+    y[y.shape[0] - 3] = kgamma_cycle_mean(kg_buf, kg_idx, kg_last, window)
+    return 0
+
+
+@njit(cache=CACHE)
+def outputs_at_packed(x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y):
+    """outputs_at with the packed model of advance_outputs (K_gamma instantaneous)."""
+    (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
+     fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
+     gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
+     dof_scale, fl_normal, fl_er, fl_et, fl_hand, sh_tq, sh_k, sh_c, Bp, kb, cb, sup_k, sup_c,
+     sc) = _unpack_real(rb, rl)
+    (Mi, Mj, Ki, Kj, Ci, Cj, torque_dofs, fl_dofs, tv_i, back_i, b_off, fl_mesh, fl_planet,
+     sh_mode, sh_q, sh_dof, sup_off, speed_src, torque_src, isc) = _unpack_int(ib, il)
+    N = Bp.shape[0]
+    mo = np.empty((2 * N, 9))
+    bo = np.empty(8 + 5 * N + 13 + 1)
+    outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z,
+               fl_dz, fl_len, tv_i != 0, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
+               sc[0], sc[1], fl_dofs, fl_G, fl_mesh, back_i != 0, fl_planet, fl_normal, fl_er,
+               fl_et, fl_hand, gap, eta, sc[6], sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, sc[7],
+               isc[0], isc[2], isc[3], Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck,
+               ce, mo, bo, y)

@@ -57,8 +57,9 @@ class FlangeInputs:
 class SimState:
     """The complete solver state; ``copy()`` restores the run exactly.
 
-    ``kg_phi``/``kg_cum`` hold the carrier angles and running integrals of the planets'
-    sun-mesh forces over (a little more than) the last mesh cycle, for the cycle-mean K_gamma.
+    ``kg_buf`` rows ``kg_idx[0]:kg_idx[1]`` hold carrier angles and running integrals of the
+    planets' sun-mesh forces over (a little more than) the last mesh cycle, for the cycle-mean
+    K_gamma (kernel.kgamma_update); ``kg_idx[2]`` = 1 once ``kg_last`` holds the last forces.
     """
 
     t: float
@@ -67,18 +68,17 @@ class SimState:
     a: np.ndarray
     phi_f: np.ndarray  # prescribed angles of speed-driven flanges
     fprev: np.ndarray  # HHT: non-inertial residual of the last step
-    kg_phi: list = field(default_factory=list)
-    kg_cum: list = field(default_factory=list)  # tuples (immutable)
-    kg_last: np.ndarray | None = None
+    kg_buf: np.ndarray
+    kg_idx: np.ndarray
+    kg_last: np.ndarray
     steps: int = 0
     iterations: int = 0
     inputs: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def copy(self) -> "SimState":
         return SimState(self.t, self.x.copy(), self.v.copy(), self.a.copy(), self.phi_f.copy(),
-                        self.fprev.copy(), list(self.kg_phi), list(self.kg_cum),
-                        None if self.kg_last is None else self.kg_last.copy(), self.steps,
-                        self.iterations, self.inputs.copy())
+                        self.fprev.copy(), self.kg_buf.copy(), self.kg_idx.copy(),
+                        self.kg_last.copy(), self.steps, self.iterations, self.inputs.copy())
 
 
 def output_names(n_planets: int) -> tuple[str, ...]:
@@ -205,10 +205,43 @@ class Simulator:
                               for k in ("carrier", "sun")], dtype=np.int64)
         self.sh_dof = np.array([m.flange_dofs.get(k, -1) for k in ("carrier", "sun")],
                                dtype=np.int64)
-        self._bo = np.zeros(8 + 5 * m.n_planets + 13 + 1)
-        self._i_fsp = self.names.index("mesh.sp[1].F_n")
-        self._i_kg = self.names.index("kpi.K_gamma")
         self._kg_window = 2 * pi / m.kin.mesh_teeth if m.kin.mesh_teeth > 0 else np.inf
+        assert len(MESH_FIELDS) == 9 and self.names[-3] == "kpi.K_gamma"  # kernel layout
+        # inputs u = [carrier w, carrier tau, sun w, sun tau]: which feed the flanges
+        src = {"carrier": (0, 1), "sun": (2, 3)}
+        self.speed_src = np.array([src[k][0] for k in self.speed_keys], dtype=np.int64)
+        self.torque_src = np.array([src[k][1] for k in self.torque_keys], dtype=np.int64)
+        self._pack()
+
+    def _pack(self) -> None:
+        """The model's constant arrays in the kernel's packed form (kernel.REAL_FIELDS)."""
+        m = self.model
+        fl = m.flanks
+        Mi, Mj, Mv, Ki, Kj, Kv, Ci, Cj, Cv = self._csr
+        real = dict(
+            M=m.M, K=m.K, C=m.C, Mv=Mv, Kv=Kv, Cv=Cv, fext_base=self.fext_base,
+            fext_k=self.fext_k, fext_c=self.fext_c, speed_vec=self.speed_vec, fl_G=m.fl_G,
+            fl_s0=fl.s0, fl_sigma=fl.sigma, fl_slo=fl.s_lo, fl_shi=fl.s_hi, fl_kappa=fl.kappa,
+            fl_z=fl.z, fl_dz=fl.dz, fl_len=fl.len_factor, fl_kc=fl.k_const,
+            fl_tab_s0=fl.tab_s0, fl_tab_ds=fl.tab_ds, fl_tab_k=fl.tab_k, fl_tab_e=fl.tab_e,
+            gap=fl.gap, eta=m.mesh_eta, reach=self.reach, b_m=m.b_m, b_jd=m.b_jd, b_jp=m.b_jp,
+            b_k=m.b_k, b_rad=m.b_rad, b_cxy=m.b_cxy, b_ctilt=m.b_ctilt, b_rot_c=m.b_rot_c,
+            b_rot_s=m.b_rot_s, gravity=m.gravity, dof_scale=self.dof_scale,
+            fl_normal=fl.normal, fl_er=self.fl_er, fl_et=self.fl_et, fl_hand=self.fl_hand,
+            sh_tq=self.sh_tq, sh_k=self.sh_k, sh_c=self.sh_c, Bp=self.Bp, kb=self.kb,
+            cb=self.cb, sup_k=self.sup_k, sup_c=self.sup_c,
+            scalars=[fl.p_bt, fl.advance, self.alpha, self.beta, self.gamma, self.tol,
+                     fl.beta_b, m.kin.ratio, self._kg_window])
+        ints = dict(
+            Mi=Mi, Mj=Mj, Ki=Ki, Kj=Kj, Ci=Ci, Cj=Cj, torque_dofs=self.torque_dofs,
+            fl_dofs=m.fl_dofs, fl_tv=fl.time_varying, fl_back=fl.back, b_off=m.b_off,
+            fl_mesh=fl.mesh, fl_planet=fl.planet, sh_mode=self.sh_mode, sh_q=self.sh_q,
+            sh_dof=self.sh_dof, sup_off=self.sup_off, speed_src=self.speed_src,
+            torque_src=self.torque_src,
+            iscalars=[m.i_phi, self.max_iter, m.i_sun_thz, self.ring_thz])
+        self._rb, self._rl = kernel.pack(kernel.REAL_FIELDS, real, np.float64)
+        self._ib, self._il = kernel.pack(kernel.INT_FIELDS, ints, np.int64)
+        self._y = np.zeros(len(self.names))
 
     def _lhs(self, h: float):
         key = h
@@ -370,8 +403,10 @@ class Simulator:
             tau = tc if key == "carrier" else ts
             # twist = phi_f + tq.x must carry the torque tau
             phi_f[q] = tau / self.fext_k[q] - tq @ x
+        n_p = m.n_planets
         st = SimState(t=float(t0), x=x, v=v, a=a, phi_f=phi_f, fprev=np.zeros(self.n),
-                      inputs=inputs.as_array())
+                      kg_buf=np.zeros((64, 1 + n_p)), kg_idx=np.zeros(3, dtype=np.int64),
+                      kg_last=np.zeros(n_p), inputs=inputs.as_array())
         self.state = st
         if self.alpha != 0.0:
             self.cells_at(x[m.i_phi])
@@ -408,7 +443,9 @@ class Simulator:
         st = self.state
         if st is None:
             raise SolverError("advance() before initialize()")
-        _check_inputs(inputs)
+        u1 = inputs.as_array()
+        if not np.isfinite(u1).all():
+            _check_inputs(inputs)
         dt = t_next - st.t
         if not (dt > 0.0) or not np.isfinite(dt):
             raise ConfigError(f"step to t = {t_next} from t = {st.t} (rule: t_next > t)")
@@ -416,37 +453,31 @@ class Simulator:
         # rounded to 1e-15 s so that the step (and its cached factorisation) depends only on
         # the call, not on rounding history: restored states continue bit-identically
         h = round(dt / n_sub, 15)
-        prev = FlangeInputs(*st.inputs) if self.input_hold == "linear" else inputs
-        if self.input_hold == "zero" and not np.array_equal(inputs.as_array(), st.inputs):
-            self._consistent_acceleration(st, inputs)
+        if self.input_hold == "linear":
+            u0 = st.inputs
+        else:
+            u0 = u1
+            if not np.array_equal(u1, st.inputs):
+                self._consistent_acceleration(st, inputs)
         J0inv, W, Q = self._lhs(h)
-        m = self.model
-        fl = m.flanks
+        if st.kg_idx[1] >= st.kg_buf.shape[0]:
+            _kg_make_room(st)
         stats = np.zeros(2, dtype=np.int64)
-        rc = kernel.newmark_steps(
-            n_sub, h, st.t, st.x, st.v, st.a, m.M, m.K, m.C, J0inv, W, Q, self.fext_base,
-            self.fext_k, self.fext_c, self.speed_vec, st.phi_f, self._speed_inputs(prev),
-            self._speed_inputs(inputs), self.torque_dofs, self._torque_inputs(prev),
-            self._torque_inputs(inputs), m.fl_dofs, m.fl_G, fl.s0, fl.sigma,
-            fl.s_lo, fl.s_hi, fl.kappa, fl.z, fl.dz, fl.len_factor, fl.time_varying,
-            fl.k_const, fl.tab_s0, fl.tab_ds, fl.tab_k, fl.tab_e, fl.p_bt, fl.advance, fl.gap,
-            m.mesh_eta, fl.back, self.reach, m.i_phi, m.b_off, m.b_m, m.b_jd, m.b_jp, m.b_k, m.b_rad, m.b_cxy,
-            m.b_ctilt, m.b_rot_c, m.b_rot_s, m.gravity, self.alpha, self.beta, self.gamma,
-            self.max_iter, self.tol, self.dof_scale, self.cs, self.cz, self.ck, self.ce,
-            self.g, self.gd, self.fm, self.S, self.active, st.fprev, stats, *self._csr)
+        y = self._y
+        rc = kernel.advance_outputs(n_sub, h, st.x, st.v, st.a, st.phi_f, st.fprev, u0, u1,
+                                    J0inv, W, Q, self._rb, self._rl, self._ib, self._il,
+                                    self.cs, self.cz, self.ck, self.ce, stats, st.kg_buf,
+                                    st.kg_idx, st.kg_last, y)
         done = int(stats[1])
         st.steps += done
         st.iterations += int(stats[0])
         st.t = st.t + done * h if rc != 0 else float(t_next)
-        st.inputs = inputs.as_array()
+        st.inputs = u1
         if rc != 0:
             what = "non-finite state" if rc < 0 else "contact iteration did not converge"
             raise SolverError(f"internal step {abs(rc)} of {n_sub} (h = {h:.3g} s) from "
                               f"t = {st.t:.6g} s: {what}")
-        y = self.outputs()
-        self._record_kgamma(y)
-        y[self._i_kg] = self.cycle_mean_kgamma()
-        return y
+        return y.copy()
 
     def _consistent_acceleration(self, st: SimState, inputs: FlangeInputs) -> None:
         """Held inputs jump at a communication point: restart from the acceleration that
@@ -474,66 +505,45 @@ class Simulator:
 
     # ----------------------------------------------------------------------------------
     def outputs(self) -> np.ndarray:
-        """Output vector (see output_names) at the current state."""
+        """Output vector (see output_names) at the current state; kpi.K_gamma is the cycle
+        mean recorded so far (advance records each communication point)."""
         st = self.state
-        m = self.model
-        fl = m.flanks
-        n_p = m.n_planets
-        self.cells_at(st.x[m.i_phi])
-        mo = np.zeros((2 * n_p, len(MESH_FIELDS)))
-        diss = np.zeros(1)
-        kernel.mesh_outputs(st.x, st.v, m.fl_dofs, m.fl_G, fl.mesh, fl.back, fl.planet,
-                            fl.normal, self.fl_er, self.fl_et, self.fl_hand, self.cs, self.cz,
-                            self.ck, self.ce, fl.gap, m.mesh_eta, fl.tab_k, fl.tab_s0,
-                            fl.tab_ds, fl.beta_b, n_p, mo, diss)
-        bo = self._bo
-        kernel.body_outputs(st.x, st.v, st.phi_f, self._speed_inputs(FlangeInputs(*st.inputs)),
-                            self.sh_mode, self.sh_tq, self.sh_k, self.sh_c, self.sh_q,
-                            self.sh_dof, m.kin.ratio, m.i_phi, m.i_sun_thz, self.ring_thz,
-                            self.Bp, self.kb, self.cb, self.sup_off, self.sup_k, self.sup_c, bo)
-        f_sp = mo[:n_p, 0]
-        mean = f_sp.mean()
-        kg = float(f_sp.max() / mean) if mean > 0 else 0.0
-        return np.concatenate([bo[:8], mo.reshape(-1), bo[8:-1], [kg, kg, bo[-1] + diss[0]]])
+        y = np.zeros(len(self.names))
+        kernel.outputs_at_packed(st.x, st.v, st.phi_f, st.inputs, self._rb, self._rl,
+                                 self._ib, self._il, self.cs, self.cz, self.ck, self.ce, y)
+        if st.kg_idx[2]:
+            y[-3] = kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last,
+                                             self._kg_window)
+        return y
 
-    # ----------------------------------------------------------------------------------
     def _record_kgamma(self, y: np.ndarray) -> None:
         st = self.state
         n_p = self.model.n_planets
-        i0 = self._i_fsp
-        f = y[i0:i0 + n_p * len(MESH_FIELDS):len(MESH_FIELDS)].copy()
-        phi = float(st.x[self.model.i_phi])
-        if st.kg_last is None or not st.kg_phi:
-            st.kg_phi, st.kg_cum = [phi], [(0.0,) * n_p]
-        else:
-            dphi = phi - st.kg_phi[-1]
-            if dphi <= 0.0:  # standing or turning back: restart the window
-                st.kg_phi, st.kg_cum = [phi], [(0.0,) * n_p]
-            else:
-                st.kg_phi.append(phi)
-                # tuples: immutable, so a state copy is a shallow list copy
-                st.kg_cum.append(tuple(np.add(st.kg_cum[-1], 0.5 * (f + st.kg_last) * dphi)))
-                start = phi - self._kg_window
-                while len(st.kg_phi) > 2 and st.kg_phi[1] <= start:
-                    st.kg_phi.pop(0)
-                    st.kg_cum.pop(0)
-        st.kg_last = f
+        i0 = self.names.index("mesh.sp[1].F_n")
+        f = np.ascontiguousarray(y[i0:i0 + n_p * len(MESH_FIELDS):len(MESH_FIELDS)])
+        if st.kg_idx[1] >= st.kg_buf.shape[0]:
+            _kg_make_room(st)
+        kernel.kgamma_update(float(st.x[self.model.i_phi]), f, st.kg_buf, st.kg_idx,
+                             st.kg_last, self._kg_window)
+        y[-3] = kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last, self._kg_window)
 
     def cycle_mean_kgamma(self) -> float:
         """K_gamma from the planets' sun-mesh forces averaged over the last mesh cycle (carrier
         angle window 2 pi / z_r, trapezoid in angle); the instantaneous value until a full
         cycle has been seen (or while the carrier stands or turns back)."""
         st = self.state
-        p, c = st.kg_phi, st.kg_cum
-        start = p[-1] - self._kg_window
-        if len(p) < 3 or p[0] > start:
-            mean = st.kg_last
-        else:
-            w = (start - p[0]) / (p[1] - p[0])
-            c0, c1 = np.array(c[0]), np.array(c[1])
-            mean = (np.array(c[-1]) - (c0 + w * (c1 - c0))) / self._kg_window
-        avg = mean.mean()
-        return float(mean.max() / avg) if avg > 0 else 0.0
+        return float(kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last,
+                                              self._kg_window))
+
+
+def _kg_make_room(st: SimState) -> None:
+    """Room for one more K_gamma row: drop rows before the window, or double the buffer."""
+    s, e = int(st.kg_idx[0]), int(st.kg_idx[1])
+    if s > 0:
+        st.kg_buf[:e - s] = st.kg_buf[s:e]
+        st.kg_idx[0], st.kg_idx[1] = 0, e - s
+    else:
+        st.kg_buf = np.concatenate([st.kg_buf, np.zeros_like(st.kg_buf)])
 
 
 def _block_diag(S: np.ndarray) -> np.ndarray:
