@@ -77,10 +77,7 @@ class GearboxAdapter:
         ic = build_info.get("init", {})
         for k in ("carrier_w", "carrier_tau", "sun_w", "sun_tau", "tau_twist", "phi_c"):
             self.par[f"init.{k}"] = float(ic.get(k, 0.0))
-        self.inp = {v.name: self.par[v.name.replace(".w_in", "_w").replace(".tau_in", "_tau")
-                                     .replace("carrier", "init.carrier").replace("sun", "init.sun")
-                                     .replace("init.init.", "init.")]
-                    if False else 0.0 for v in self.inputs}
+        self.inp = {v.name: 0.0 for v in self.inputs}
         self.inp["carrier.w_in"] = self.par["init.carrier_w"]
         self.inp["carrier.tau_in"] = self.par["init.carrier_tau"]
         self.inp["sun.w_in"] = self.par["init.sun_w"]
@@ -284,21 +281,25 @@ class GearboxAdapter:
                                            f"{current_time!r} but the FMU is at t = {st.t!r} "
                                            f"(rule: equal; restore a state to go back)"))
             return False
-        saved = st.copy()
+        # Simulator.advance_u is transactional: on any error the state is the one before
+        # the call, so nothing needs to be saved here (a copy per step cost ~3 us)
+        t0 = st.t
         try:
-            self.y = self.sim.advance(st.t + step_size, self._flange_inputs())
+            self.y = self.sim.advance_u(t0 + step_size, self._input_vector())
             return True
         except (SolverError, ConfigError, FloatingPointError, ValueError,
                 np.linalg.LinAlgError) as e:
-            self.sim.set_state(saved)
-            self.messages.append(("error", f"doStep from t = {saved.t} with h = {step_size} "
-                                           f"failed: {e}; state rolled back"))
+            self.messages.append(("error", f"doStep from t = {t0} with h = {step_size} "
+                                           f"failed: {e}; state kept"))
             return False
         except Exception as e:  # noqa: BLE001
-            self.sim.set_state(saved)
             self.messages.append(("error", f"doStep failed: {type(e).__name__}: {e}; state "
-                                           f"rolled back"))
+                                           f"kept"))
             return False
+
+    def _input_vector(self) -> np.ndarray:
+        i = self.inp
+        return np.array((i["carrier.w_in"], i["carrier.tau_in"], i["sun.w_in"], i["sun.tau_in"]))
 
     # --- state ---------------------------------------------------------------------------
     def get_state(self) -> dict:

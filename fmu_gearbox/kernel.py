@@ -39,9 +39,10 @@ def _cell_force(k, d, dd, eta):
 
 
 @njit(cache=CACHE)
-def _interp(tab, f, s0, ds, s):
+def _interp(tab, f, s0, inv_ds, s):
+    """tab[f] (nodes s0 + i / inv_ds) linearly interpolated at s, held beyond the ends."""
     n = tab.shape[1]
-    u = (s - s0) / ds
+    u = (s - s0) * inv_ds
     if u <= 0.0:
         return tab[f, 0]
     if u >= n - 1:
@@ -755,8 +756,9 @@ def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl
     for f in range(F):
         m = fl_mesh[f] * n_planets + fl_planet[f]
         ftot = 0.0
-        for s_i in range(nz):
-            for p in range(npair):
+        inv_ds = 1.0 / tab_ds[f]
+        for p in range(npair):
+            for s_i in range(nz):
                 k = ck[f, p, s_i]
                 if k <= 0.0:
                     continue
@@ -775,7 +777,7 @@ def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl
                 slice_load[m, s_i] += fi
                 pair_loaded[m, 1 if fl_back[f] else 0, p] = 1.0
                 # line load: force per contact-line length; length = k / k'(s)
-                kp = _interp(tab_k, f, tab_s0[f], tab_ds[f], s)
+                kp = _interp(tab_k, f, tab_s0[f], inv_ds, s)
                 if kp > 0.0:
                     w = fi * kp / k
                     if w > out[m, 8]:
@@ -983,18 +985,21 @@ def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_ka
                fl_dz, fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
                advance, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
                fl_hand, gap, eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic,
-               i_sun, ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck, ce, mo,
-               bo, y):
+               i_sun, ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, cells_given, cs, cz,
+               ck, ce, mo, bo, y):
     """All outputs at state (x, v, phi_f) with inputs u = [w_c, tau_c, w_s, tau_s]: cells at
-    the carrier angle, mesh and body outputs, assembled into y (see assemble_outputs)."""
-    F = fl_dofs.shape[0]
-    g = np.empty((F, 3))
-    skip = np.empty(F, np.bool_)
-    flank_kinematics(x, fl_dofs, fl_G, g)
-    back_flanks_out_of_reach(g, fl_back, reach, gap, skip)
-    flank_cells_masked(x[ic], fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz, fl_len,
-                       fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, advance,
-                       skip, cs, cz, ck, ce)
+    the carrier angle (unless cells_given: then those of the step that produced the state,
+    i.e. the forces the integrator applied), mesh and body outputs, assembled into y (see
+    assemble_outputs)."""
+    if not cells_given:
+        F = fl_dofs.shape[0]
+        g = np.empty((F, 3))
+        skip = np.empty(F, np.bool_)
+        flank_kinematics(x, fl_dofs, fl_G, g)
+        back_flanks_out_of_reach(g, fl_back, reach, gap, skip)
+        flank_cells_masked(x[ic], fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
+                           fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
+                           advance, skip, cs, cz, ck, ce)
     diss = np.zeros(1)
     mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
                  fl_hand, cs, cz, ck, ce, gap, eta, fl_tab_k, fl_tab_s0, fl_tab_ds, beta_b,
@@ -1096,8 +1101,8 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                     cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, y):
     """n_steps implicit steps (newmark_steps) with inputs u = [w_c, tau_c, w_s, tau_s] ramped
     from u0 to u1, then all outputs into y with the cycle-mean K_gamma; rb/rl and ib/il are the
-    packed model (REAL_FIELDS, INT_FIELDS). Returns newmark_steps' code; y is written only on
-    success."""
+    packed model (REAL_FIELDS, INT_FIELDS). Returns newmark_steps' code; on failure the state
+    arrays are restored to their values before the call and y is not written."""
     (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
      fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
      gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
@@ -1129,6 +1134,13 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
     fm = np.empty((F, 3))
     S = np.empty((F, 3, 3))
     active = np.zeros(F, np.int64)
+    stats[0] = 0
+    stats[1] = 0
+    x0 = x.copy()
+    v0 = v.copy()
+    a0 = a.copy()
+    phi0 = phi_f.copy()
+    fprev0 = fprev.copy()
     rc = newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k,
                        fext_c, speed_vec, phi_f, w0, w1, torque_dofs, t0, t1, fl_dofs, fl_G,
                        fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz, fl_len, tv,
@@ -1137,7 +1149,12 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                        b_rot_c, b_rot_s, gravity, alpha, beta, gamma, max_iter, tol, dof_scale,
                        cs, cz, ck, ce, g, gd, fm, S, active, fprev, stats, Mi, Mj, Mv, Ki, Kj,
                        Kv, Ci, Cj, Cv)
-    if rc != 0:
+    if rc != 0:  # the call is transactional: back to the state before it
+        x[:] = x0
+        v[:] = v0
+        a[:] = a0
+        phi_f[:] = phi0
+        fprev[:] = fprev0
         return rc
     N = Bp.shape[0]
     mo = np.empty((2 * N, 9))
@@ -1146,7 +1163,8 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                fl_dz, fl_len, tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, adv,
                fl_dofs, fl_G, fl_mesh, back, fl_planet, fl_normal, fl_er, fl_et, fl_hand, gap,
                eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic, i_sun,
-               ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck, ce, mo, bo, y)
+               ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, n_steps > 0, cs, cz, ck, ce,
+               mo, bo, y)
     f_sp = np.empty(N)
     for j in range(N):
         f_sp[j] = mo[j, 0]
@@ -1172,5 +1190,5 @@ def outputs_at_packed(x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y):
                fl_dz, fl_len, tv_i != 0, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
                sc[0], sc[1], fl_dofs, fl_G, fl_mesh, back_i != 0, fl_planet, fl_normal, fl_er,
                fl_et, fl_hand, gap, eta, sc[6], sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, sc[7],
-               isc[0], isc[2], isc[3], Bp, kb, cb, sup_off, sup_k, sup_c, reach, cs, cz, ck,
-               ce, mo, bo, y)
+               isc[0], isc[2], isc[3], Bp, kb, cb, sup_off, sup_k, sup_c, reach, False, cs, cz,
+               ck, ce, mo, bo, y)

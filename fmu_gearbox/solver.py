@@ -26,7 +26,7 @@ body through the shaft; output its speed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import ceil, pi
+from math import ceil, isfinite, pi
 
 import numpy as np
 import pandas as pd
@@ -242,6 +242,8 @@ class Simulator:
         self._rb, self._rl = kernel.pack(kernel.REAL_FIELDS, real, np.float64)
         self._ib, self._il = kernel.pack(kernel.INT_FIELDS, ints, np.int64)
         self._y = np.zeros(len(self.names))
+        self._stats = np.zeros(2, dtype=np.int64)  # (Newton iterations, steps) of a call
+        self._lhs_h, self._lhs_last = None, None
 
     def _lhs(self, h: float):
         key = h
@@ -437,15 +439,20 @@ class Simulator:
     def advance(self, t_next: float, inputs: FlangeInputs) -> np.ndarray:
         """Integrate to t_next with the inputs held; returns the outputs at t_next.
 
-        Raises SolverError if a step does not converge or the state becomes non-finite; the
-        state is then left at the last completed internal step (see FMU for roll-back).
+        Transactional: if a step does not converge or the state becomes non-finite, a
+        SolverError is raised and the state is the one before the call.
         """
+        return self.advance_u(t_next, inputs.as_array())
+
+    def advance_u(self, t_next: float, u: np.ndarray) -> np.ndarray:
+        """advance() with the inputs as an array [carrier w, carrier tau, sun w, sun tau]."""
         st = self.state
         if st is None:
             raise SolverError("advance() before initialize()")
-        u1 = inputs.as_array()
-        if not np.isfinite(u1).all():
-            _check_inputs(inputs)
+        c_w, c_tau, s_w, s_tau = u
+        if not isfinite(c_w + c_tau + s_w + s_tau):  # cheaper than np.isfinite per call
+            _check_inputs(FlangeInputs(c_w, c_tau, s_w, s_tau))
+        u1 = np.array((c_w, c_tau, s_w, s_tau), dtype=float)
         dt = t_next - st.t
         if not (dt > 0.0) or not np.isfinite(dt):
             raise ConfigError(f"step to t = {t_next} from t = {st.t} (rule: t_next > t)")
@@ -453,30 +460,39 @@ class Simulator:
         # rounded to 1e-15 s so that the step (and its cached factorisation) depends only on
         # the call, not on rounding history: restored states continue bit-identically
         h = round(dt / n_sub, 15)
+        a_before = None
         if self.input_hold == "linear":
             u0 = st.inputs
         else:
             u0 = u1
             if not np.array_equal(u1, st.inputs):
-                self._consistent_acceleration(st, inputs)
-        J0inv, W, Q = self._lhs(h)
+                a_before, fprev_before = st.a.copy(), st.fprev.copy()
+                self._consistent_acceleration(st, FlangeInputs(*u1))
+        if h == self._lhs_h:
+            J0inv, W, Q = self._lhs_last
+        else:
+            J0inv, W, Q = self._lhs_last = self._lhs(h)
+            self._lhs_h = h
         if st.kg_idx[1] >= st.kg_buf.shape[0]:
             _kg_make_room(st)
-        stats = np.zeros(2, dtype=np.int64)
+        stats = self._stats
         y = self._y
+        # the kernel restores x, v, a, phi_f and fprev itself when it fails
         rc = kernel.advance_outputs(n_sub, h, st.x, st.v, st.a, st.phi_f, st.fprev, u0, u1,
                                     J0inv, W, Q, self._rb, self._rl, self._ib, self._il,
                                     self.cs, self.cz, self.ck, self.ce, stats, st.kg_buf,
                                     st.kg_idx, st.kg_last, y)
-        done = int(stats[1])
-        st.steps += done
-        st.iterations += int(stats[0])
-        st.t = st.t + done * h if rc != 0 else float(t_next)
-        st.inputs = u1
         if rc != 0:
+            if a_before is not None:
+                st.a, st.fprev = a_before, fprev_before
+            done = int(stats[1])
             what = "non-finite state" if rc < 0 else "contact iteration did not converge"
             raise SolverError(f"internal step {abs(rc)} of {n_sub} (h = {h:.3g} s) from "
-                              f"t = {st.t:.6g} s: {what}")
+                              f"t = {st.t + done * h:.6g} s: {what}; state left at t = {st.t:.6g} s")
+        st.steps += int(stats[1])
+        st.iterations += int(stats[0])
+        st.t = float(t_next)
+        st.inputs = u1
         return y.copy()
 
     def _consistent_acceleration(self, st: SimState, inputs: FlangeInputs) -> None:

@@ -276,3 +276,27 @@ def test_free_decay_matches_the_requested_modal_damping():
     lost = e0 * (1 - np.exp(-2 * zeta_measured * w * (n_steps - 1) * dt))
     dissipated = np.trapezoid(p_d, dx=dt)
     assert dissipated == pytest.approx(lost, rel=0.05)
+
+
+def test_a_failed_advance_leaves_the_state_as_it_was():
+    """advance() is transactional: a step that fails part-way through a call (here step 101
+    of 1000, from a contact iteration capped at 2 passes in a torque reversal) raises and
+    leaves every state array bit-identical, and the simulator continues from there."""
+    from fmu_gearbox.errors import SolverError
+    m = model_from(ref_raw())
+    ts = -1.05e6 / m.kin.ratio
+    sim = Simulator(m, max_iter=2)
+    sim.initialize(0.0, FlangeInputs(carrier_w=W20, sun_tau=ts))
+    sim.advance(1e-3, FlangeInputs(carrier_w=W20, sun_tau=ts))
+    before = sim.get_state()
+    with pytest.raises(SolverError, match="did not converge"):
+        sim.advance(0.101, FlangeInputs(carrier_w=W20, sun_tau=-3 * ts))
+    after = sim.state
+    assert after.t == before.t and after.steps == before.steps
+    for k in ("x", "v", "a", "phi_f", "fprev", "kg_buf", "kg_idx", "kg_last", "inputs"):
+        assert np.array_equal(getattr(after, k), getattr(before, k)), k
+    # the state is usable: the same call as from the saved state gives the same outputs
+    y1 = sim.advance(2e-3, FlangeInputs(carrier_w=W20, sun_tau=ts))
+    sim.set_state(before)
+    y2 = sim.advance(2e-3, FlangeInputs(carrier_w=W20, sun_tau=ts))
+    assert np.array_equal(y1, y2)

@@ -68,11 +68,35 @@ class PlanetaryGearbox(Fmi2Slave):
                                        variability=Fmi2Variability.constant,
                                        description="number of planets (fixed when the FMU is built)",
                                        getter=lambda: ad.n_planets), nested=False)
+        # value reference -> output index / input name, for the per-step fast paths below
+        by_name = {v.name: vr for vr, v in self.vars.items()}
+        self._out_pos = {by_name[v.name]: i for i, v in enumerate(ad.outputs)}
+        self._in_name = {by_name[v.name]: v.name for v in ad.inputs}
         self._units = {v.name: v.unit for v in
                        list(ad.params) + list(ad.inputs) + list(ad.calculated) + list(ad.outputs)
                        if v.kind == "Real"}
 
     # --- callbacks ------------------------------------------------------------------------
+    def get_real(self, vrs):
+        # a master reads outputs every communication step: one list of the output vector
+        # and a dict lookup per value instead of pythonfmu's getter call per variable
+        pos = self._out_pos
+        if all(vr in pos for vr in vrs):
+            y = self.ad.y.tolist()
+            return [y[pos[vr]] for vr in vrs]
+        return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        names = self._in_name
+        if all(vr in names for vr in vrs):
+            ad = self.ad
+            for vr, x in zip(vrs, values):
+                ad.set_value(names[vr], x)
+            if ad.messages:
+                self._flush()
+            return
+        super().set_real(vrs, values)
+
     def _set(self, name, value):
         try:
             self.ad.set_value(name, value)
