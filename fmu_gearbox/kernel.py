@@ -473,21 +473,23 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
             fb = ws_idx[b]
             Lb = ws_L[b]
             # T = Q_ab L_b, then block (a, b) = L_a^T T  (L lower triangular)
+            # fixed trip counts (the zeros above the diagonal of L are multiplied too) so that
+            # LLVM unrolls these 3 x 3 products completely
             for r in range(3):
                 for c in range(3):
                     acc = 0.0
-                    for k in range(c, 3):
+                    for k in range(3):
                         acc += Q[3 * fa + r, 3 * fb + k] * Lb[k, c]
                     T[r, c] = acc
             for r in range(3):
                 for c in range(3):
                     acc = 0.0
-                    for k in range(r, 3):
+                    for k in range(3):
                         acc += La[k, r] * T[k, c]
                     ws_A[3 * a + r, 3 * b + c] = acc
         for r in range(3):
             acc = 0.0
-            for k in range(r, 3):
+            for k in range(3):
                 acc += La[k, r] * z[3 * fa + k]
             ws_b[3 * a + r] = acc
             ws_A[3 * a + r, 3 * a + r] += 1.0
@@ -519,7 +521,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
         La = ws_L[a]
         for r in range(3):
             acc = 0.0
-            for k in range(r + 1):
+            for k in range(3):
                 acc += La[r, k] * ws_b[3 * a + k]
             u[3 * a + r] = acc
     for i in range(n):
