@@ -80,10 +80,10 @@ def model_for(modes):
     return build_model(parse_config(raw))
 
 
-def direct(model, duration, start, prof, dt=1e-3, trace=False):
+def direct(model, duration, start, prof, dt=1e-3, trace=False, h=None):
     """Wall time [s] and internal steps of a direct run; with trace, the peak traced memory
     [MB] instead of a meaningful time (tracemalloc slows Python down)."""
-    sim = Simulator(model)
+    sim = Simulator(model, h=h)
     sim.initialize(0.0, FlangeInputs(**prof(0.0)), tau_start=start.get("tau_start", 0.0))
     sim.advance(dt, FlangeInputs(**prof(0.0)))  # compiled code loaded
     if trace:
@@ -102,7 +102,7 @@ def direct(model, duration, start, prof, dt=1e-3, trace=False):
     return wall, sim.state.steps, peak
 
 
-def through_fmu(fmu, modes, duration, start, prof, dt=1e-3):
+def through_fmu(fmu, modes, duration, start, prof, dt=1e-3, h=None):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(fmu)
@@ -115,6 +115,8 @@ def through_fmu(fmu, modes, duration, start, prof, dt=1e-3):
     f.enterInitializationMode()
     f.setInteger([vr["carrier.mode"], vr["sun.mode"]], [1 if m == "speed" else 2 for m in modes])
     f.setReal([vr["init.tau_twist"]], [start.get("tau_start", 0.0)])
+    if h is not None:
+        f.setReal([vr["solver.h"]], [h])
     names = {"carrier_w": "carrier.w_in", "sun_w": "sun.w_in", "sun_tau": "sun.tau_in",
              "carrier_tau": "carrier.tau_in"}
     p0 = prof(0.0)
@@ -133,6 +135,39 @@ def through_fmu(fmu, modes, duration, start, prof, dt=1e-3):
     wall = time.perf_counter() - t0
     f.terminate()
     f.freeInstance()
+    return wall
+
+
+def null_fmu_floor(n_steps=2000, dt=1e-3):
+    """Wall time per communication step [s] of the same master loop (setReal 2 inputs, doStep,
+    getReal 10 outputs) on an empty pythonfmu slave (benchmarks/null_fmu.py): the part of the
+    FMU overhead that pythonfmu's bridge and fmpy's ctypes calls cost whatever the slave does."""
+    import tempfile
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from pythonfmu.builder import FmuBuilder
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu = FmuBuilder.build_FMU(ROOT / "benchmarks" / "null_fmu.py", dest=tmp)
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="null")
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        ins = [vr["u0"], vr["u1"]]
+        outs = [vr[f"y{i}"] for i in range(10)]
+        t = 0.0
+        t0 = time.perf_counter()
+        for _ in range(n_steps):
+            f.setReal(ins, [1.0, 2.0])
+            f.doStep(t, dt)
+            t += dt
+            f.getReal(outs)
+        wall = (time.perf_counter() - t0) / n_steps
+        f.terminate()
+        f.freeInstance()
     return wall
 
 
@@ -222,26 +257,36 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="fewer solve_ivp tolerances")
     ap.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results.json"))
+    ap.add_argument("--also-h", type=float, nargs="*", default=[2e-4],
+                    help="extra rows for the rated case at these internal steps (not defaults)")
     a = ap.parse_args()
     import build_fmu
     fmu = str(build_fmu.build(out=ROOT / "dist" / "PlanetaryGearbox.fmu"))
     out = {"machine": machine(), "cases": []}
     ratio = 1 + 89 / 19
-    for name, dur, modes, start, prof in cases(ratio):
+    all_cases = cases(ratio)
+    rows = [(c, None) for c in all_cases] + [(all_cases[1], h) for h in a.also_h]
+    floors = []
+    for (name, dur, modes, start, prof), h_set in rows:
         m = model_for(modes)
-        h = m.config.solver.h
-        d = [direct(m, dur, start, prof) for _ in range(a.repeat)]
-        f = [through_fmu(fmu, modes, dur, start, prof) for _ in range(a.repeat)]
+        h = h_set or m.config.solver.h
+        d, f = [], []
+        for _ in range(a.repeat):  # interleaved, so that slow phases of the machine hit both
+            d.append(direct(m, dur, start, prof, h=h_set))
+            f.append(through_fmu(fmu, modes, dur, start, prof, h=h_set))
+            floors.append(null_fmu_floor())
         # memory flat in run length: peak traced memory of a run and of one twice as long
-        mem = [direct(m, T, start, prof, trace=True)[2] for T in (dur / 2, dur)]
+        mem = [direct(m, T, start, prof, trace=True, h=h_set)[2] for T in (dur / 2, dur)]
         wall_d = statistics.median(x[0] for x in d)
         wall_f = statistics.median(f)
         out["cases"].append({
-            "case": name, "h": h, "duration_s": dur, "comm_step_s": 1e-3,
-            "direct_wall_s": wall_d, "direct_rtf": dur / wall_d,
+            "case": name, "h": h, "default_h": h_set is None, "duration_s": dur,
+            "comm_step_s": 1e-3, "direct_wall_s": wall_d, "direct_rtf": dur / wall_d,
             "steps_per_s": d[0][1] / wall_d, "us_per_step": wall_d / d[0][1] * 1e6,
             "peak_traced_MB": mem[1], "peak_traced_MB_half_length": mem[0],
-            "fmu_wall_s": wall_f, "fmu_rtf": dur / wall_f, "fmu_overhead": wall_f / wall_d - 1})
+            "fmu_wall_s": wall_f, "fmu_rtf": dur / wall_f, "fmu_overhead": wall_f / wall_d - 1,
+            "fmu_overhead_us_per_comm_step": (wall_f - wall_d) / dur * 1e-3 * 1e6})
+    out["null_fmu_us_per_comm_step"] = statistics.median(floors) * 1e6
     tin, tfresh = instantiate_times(fmu, a.repeat)
     out["instantiate_init_s"] = {"in_process": tin, "fresh_process_incl_imports": tfresh}
     out["solve_ivp"] = ivp_comparison(a.quick)
@@ -252,9 +297,14 @@ def main() -> None:
     print(f"{'case':<32} {'h':>7} {'RTF direct':>10} {'steps/s':>9} {'us/step':>8} "
           f"{'RTF FMU':>8} {'FMU ovh':>8} {'peak MB (T/2, T)':>17}")
     for c in out["cases"]:
-        print(f"{c['case']:<32} {c['h']:7.0e} {c['direct_rtf']:10.2f} {c['steps_per_s']:9.0f} "
+        label = c["case"] if c["default_h"] else c["case"].split(",")[0] + ", non-default h"
+        print(f"{label:<32} {c['h']:7.0e} {c['direct_rtf']:10.2f} {c['steps_per_s']:9.0f} "
               f"{c['us_per_step']:8.1f} {c['fmu_rtf']:8.2f} {c['fmu_overhead'] * 100:7.1f}% "
               f"{c['peak_traced_MB_half_length']:8.2f} {c['peak_traced_MB']:8.2f}")
+    print(f"FMU overhead per 1 ms communication step: "
+          + ", ".join(f"{c['fmu_overhead_us_per_comm_step']:.1f} us" for c in out["cases"])
+          + f"; an empty pythonfmu slave costs {out['null_fmu_us_per_comm_step']:.1f} us per step "
+          f"through the same fmpy calls (the bridge's floor)")
     print(f"instantiate+initialize: {tin:.3f} s in process, {tfresh:.2f} s in a fresh process "
           f"(incl. Python imports)")
     iv = out["solve_ivp"]

@@ -709,10 +709,10 @@ def newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, 
             if dmax < tol and it > 1:
                 converged = True
                 break
-        finite = True
+        acc = 0.0  # finite iff every term is (an overflow to inf also counts as failure)
         for i in range(n):
-            if not (np.isfinite(x[i]) and np.isfinite(v[i]) and np.isfinite(a[i])):
-                finite = False
+            acc += x[i] + v[i] + a[i]
+        finite = np.isfinite(acc)
         if not finite or not converged:
             for i in range(n):
                 x[i] = xn[i]
