@@ -297,9 +297,9 @@ class GearboxAdapter:
                                            f"kept"))
             return False
 
-    def _input_vector(self) -> np.ndarray:
+    def _input_vector(self) -> tuple:
         i = self.inp
-        return np.array((i["carrier.w_in"], i["carrier.tau_in"], i["sun.w_in"], i["sun.tau_in"]))
+        return i["carrier.w_in"], i["carrier.tau_in"], i["sun.w_in"], i["sun.tau_in"]
 
     # --- state ---------------------------------------------------------------------------
     def get_state(self) -> dict:

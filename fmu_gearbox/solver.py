@@ -442,10 +442,11 @@ class Simulator:
         Transactional: if a step does not converge or the state becomes non-finite, a
         SolverError is raised and the state is the one before the call.
         """
-        return self.advance_u(t_next, inputs.as_array())
+        return self.advance_u(t_next, (inputs.carrier_w, inputs.carrier_tau, inputs.sun_w,
+                                       inputs.sun_tau))
 
-    def advance_u(self, t_next: float, u: np.ndarray) -> np.ndarray:
-        """advance() with the inputs as an array [carrier w, carrier tau, sun w, sun tau]."""
+    def advance_u(self, t_next: float, u) -> np.ndarray:
+        """advance() with the inputs as a sequence (carrier w, carrier tau, sun w, sun tau)."""
         st = self.state
         if st is None:
             raise SolverError("advance() before initialize()")
@@ -454,7 +455,7 @@ class Simulator:
             _check_inputs(FlangeInputs(c_w, c_tau, s_w, s_tau))
         u1 = np.array((c_w, c_tau, s_w, s_tau), dtype=float)
         dt = t_next - st.t
-        if not (dt > 0.0) or not np.isfinite(dt):
+        if not (dt > 0.0) or not isfinite(dt):
             raise ConfigError(f"step to t = {t_next} from t = {st.t} (rule: t_next > t)")
         n_sub = max(1, ceil(dt / self.h - 1e-9))
         # rounded to 1e-15 s so that the step (and its cached factorisation) depends only on

@@ -81,21 +81,23 @@ class PlanetaryGearbox(Fmi2Slave):
         # a master reads outputs every communication step: one list of the output vector
         # and a dict lookup per value instead of pythonfmu's getter call per variable
         pos = self._out_pos
-        if all(vr in pos for vr in vrs):
-            y = self.ad.y.tolist()
+        y = self.ad.y.tolist()
+        try:
             return [y[pos[vr]] for vr in vrs]
-        return super().get_real(vrs)
+        except KeyError:  # not only outputs
+            return super().get_real(vrs)
 
     def set_real(self, vrs, values):
         names = self._in_name
-        if all(vr in names for vr in vrs):
-            ad = self.ad
-            for vr, x in zip(vrs, values):
-                ad.set_value(names[vr], x)
-            if ad.messages:
-                self._flush()
-            return
-        super().set_real(vrs, values)
+        try:
+            todo = [(names[vr], x) for vr, x in zip(vrs, values)]
+        except KeyError:  # not only inputs
+            return super().set_real(vrs, values)
+        ad = self.ad
+        for name, x in todo:
+            ad.set_value(name, x)
+        if ad.messages:
+            self._flush()
 
     def _set(self, name, value):
         try:
