@@ -239,6 +239,7 @@ class Simulator:
             sh_dof=self.sh_dof, sup_off=self.sup_off, speed_src=self.speed_src,
             torque_src=self.torque_src,
             iscalars=[m.i_phi, self.max_iter, m.i_sun_thz, self.ring_thz])
+        self._pack_sources = (real, ints)  # references, kept for the layout test
         self._rb, self._rl = kernel.pack(kernel.REAL_FIELDS, real, np.float64)
         self._ib, self._il = kernel.pack(kernel.INT_FIELDS, ints, np.int64)
         self._y = np.zeros(len(self.names))
