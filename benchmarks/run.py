@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Performance benchmark (issue 7): prints a table and writes benchmarks/results.json.
 
-    python benchmarks/run.py [--repeat 3] [--quick]
+    python benchmarks/run.py [--repeat 5] [--quick] [--also-h 2e-4]
 
 For the 2.2 MW reference stage at the default internal step:
 * the seed 004 trapezoid (0.4 s) and a 5 s rated constant-speed case (20 rpm, 1.05 MN m):
@@ -11,8 +11,12 @@ For the 2.2 MW reference stage at the default internal step:
 * the same equations given to scipy.integrate.solve_ivp (Radau, BDF, LSODA, with Jacobian) on a
   3-mesh-cycle window, at the accuracy our default step reaches against a fine reference
   (h/32): speed ratio = solve_ivp wall / ours;
-* instantiate + initialize time of the FMU, in process and in a fresh process.
-Medians over --repeat runs; all ratios from the same run; the machine is described.
+* instantiate + initialize time of the FMU, in process and in a fresh process;
+* the floor of the FMU overhead: the same master loop on an empty pythonfmu slave;
+* a row for the rated case at a non-default step (--also-h, default 2e-4 s) for comparison;
+* the issue's targets against these numbers.
+Medians over --repeat runs (direct, FMU and empty-FMU runs interleaved); all ratios from the
+same run; the machine is described. Where the time of a step goes: benchmarks/breakdown.py.
 """
 from __future__ import annotations
 
@@ -254,7 +258,7 @@ def ivp_comparison(quick: bool):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="fewer solve_ivp tolerances")
     ap.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results.json"))
     ap.add_argument("--also-h", type=float, nargs="*", default=[2e-4],
@@ -290,7 +294,6 @@ def main() -> None:
     tin, tfresh = instantiate_times(fmu, a.repeat)
     out["instantiate_init_s"] = {"in_process": tin, "fresh_process_incl_imports": tfresh}
     out["solve_ivp"] = ivp_comparison(a.quick)
-    Path(a.output).write_text(json.dumps(out, indent=1, default=str))
 
     print(f"machine: {out['machine']['cpu']}, {out['machine']['cores']} cores, "
           f"numba {out['machine']['numba']}")
@@ -320,7 +323,39 @@ def main() -> None:
             last = iv[meth]["runs"][-1]
             print(f"  {meth:<6} did not reach our accuracy (best rtol {last['rtol']:.0e}: "
                   f"error {last.get('rms_error', float('nan')):.2e}, {last['wall_s']:.2f} s)")
+    targets = issue_targets(out)
+    out["targets"] = targets
+    Path(a.output).write_text(json.dumps(out, indent=1, default=str))
+    print("issue 7 targets (default step, 1 ms communication step):")
+    for t in targets:
+        print(f"  {t['target']:<46} {t['goal']:>8}  measured {t['measured']:<14} "
+              f"{'met' if t['met'] else 'NOT met'}")
     print(f"wrote {a.output}")
+
+
+def issue_targets(out: dict) -> list[dict]:
+    """The issue's targets against this run's medians (default-step cases only)."""
+    cs = [c for c in out["cases"] if c["default_h"]]
+    rtf = min(c["fmu_rtf"] for c in cs)
+    ovh = max(c["fmu_overhead"] for c in cs)
+    mem = max(c["peak_traced_MB"] / max(c["peak_traced_MB_half_length"], 1e-9) for c in cs)
+    iv = out["solve_ivp"]
+    ratios = [iv[mt]["matched"]["wall_s"] / iv["ours"]["wall_s"]
+              for mt in ("Radau", "BDF", "LSODA") if iv[mt]["matched"]]
+    best = min(ratios) if ratios else float("inf")
+    fresh = out["instantiate_init_s"]["fresh_process_incl_imports"]
+    return [
+        {"target": "real-time factor through the FMU", "goal": ">= 20",
+         "measured": f"{rtf:.1f}", "met": rtf >= 20},
+        {"target": "faster than the best solve_ivp method", "goal": ">= 20x",
+         "measured": f"{best:.0f}x", "met": best >= 20},
+        {"target": "FMU overhead", "goal": "<= 10 %", "measured": f"{ovh * 100:.0f} %",
+         "met": ovh <= 0.10},
+        {"target": "memory flat in run length (peak T / T/2)", "goal": "~1",
+         "measured": f"{mem:.2f}", "met": mem <= 1.2},
+        {"target": "instantiate + initialize, fresh process", "goal": "<= 1 s",
+         "measured": f"{fresh:.2f} s", "met": fresh <= 1.0},
+    ]
 
 
 if __name__ == "__main__":

@@ -8,6 +8,11 @@ time stepping and the outputs, so there is one implementation of the contact law
 Compiled functions are cached on disk; :mod:`fmu_gearbox.kernel_cache` makes that cache
 survive FMUs unpacked into a fresh temporary directory (keyed by this file's content hash).
 
+One communication step is one call of :func:`advance_outputs` (steps, outputs, cycle-mean
+K_gamma), with the model's constant arrays packed into two buffers (see REAL_FIELDS): the cost of
+a call from Python grows with the number of array arguments (~60 ns each), which made ~110
+arguments the largest fixed cost of a communication step.
+
 Contact law per cell i of flank f (SPEC §4):
 ``delta_i = g0 + g1 s_i + g2 z_i - e_i - gap_f`` with ``g = G_f^T q``; the cell carries
 ``f_i = k_i delta_i + c_i r_i ddelta_i`` when ``delta_i > 0`` and ``f_i > 0``, else nothing

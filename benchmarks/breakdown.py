@@ -1,0 +1,150 @@
+#!/usr/bin/env python3
+"""Where the time of one internal step goes (issue 7): the kernel's pieces timed in isolation
+on a state of the rated case, next to the whole step and the per-call costs.
+
+    python benchmarks/breakdown.py
+
+Each piece runs 20 000 times inside compiled code (no Python in the loop); medians of 5.
+In-situ costs differ a little (caches), so the pieces need not add up to the step exactly.
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from run import W20, model_for  # noqa: E402
+from fmu_gearbox.kernel_cache import kernel as K  # noqa: E402
+from fmu_gearbox.solver import FlangeInputs, Simulator  # noqa: E402
+
+N = 20000
+
+
+@njit
+def _cells(n, phi, s0, sg, lo, hi, ka, z, dz, lf, tv, kc, ts, td, tk, te, p, adv, skip, cs, cz,
+           ck, ce):
+    for i in range(n):
+        K.flank_cells_masked(phi + 1e-9 * i, s0, sg, lo, hi, ka, z, dz, lf, tv, kc, ts, td, tk, te,
+                             p, adv, skip, cs, cz, ck, ce)
+
+
+@njit
+def _contact(n, g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, act):
+    for i in range(n):
+        K.contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, act)
+
+
+@njit
+def _woodbury(n, y, z, W, Q, S, act, out):
+    F = S.shape[0]
+    L = np.empty((F, 3, 3))
+    A = np.empty((3 * F, 3 * F))
+    b = np.empty(3 * F)
+    idx = np.empty(F, np.int64)
+    for i in range(n):
+        K.woodbury_sym(y, z, W, Q, S, act, out, L, A, b, idx)
+
+
+@njit
+def _matvec(n, A, x, y):
+    for i in range(n):
+        K._matvec(A, x, y)
+
+
+@njit
+def _csr(n, Ki, Kj, Kv, Ci, Cj, Cv, Mi, Mj, Mv, x, v, a, out, r):
+    for i in range(n):
+        K._csr_matvec(Ki, Kj, Kv, x, out, 1.0, False)
+        K._csr_matvec(Ci, Cj, Cv, v, out, 1.0, True)
+        K._csr_matvec(Mi, Mj, Mv, a, r, 1.0, False)
+
+
+@njit
+def _outputs(n, x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y):
+    for i in range(n):
+        K.outputs_at_packed(x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y)
+
+
+def timed(fn, *args) -> float:
+    """Median wall time of one iteration [us]."""
+    fn(10, *args)
+    ts = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        fn(N, *args)
+        ts.append((time.perf_counter() - t0) / N * 1e6)
+    return statistics.median(ts)
+
+
+def main() -> None:
+    m = model_for(("speed", "torque"))
+    inp = FlangeInputs(carrier_w=W20, sun_tau=-1.05e6 / m.kin.ratio)
+    sim = Simulator(m)
+    sim.initialize(0.0, inp)
+    sim.advance(0.02, inp)
+    st, fl = sim.state, m.flanks
+    # the whole step and the whole communication step, as the solver runs them
+    steps, calls = [], []
+    for _ in range(5):
+        s0, t0 = st.steps, time.perf_counter()
+        sim.advance(st.t + 0.05, inp)
+        steps.append((time.perf_counter() - t0) / (st.steps - s0) * 1e6)
+        t0 = time.perf_counter()
+        for _ in range(50):
+            sim.advance(st.t + 1e-3, inp)
+        calls.append((time.perf_counter() - t0) / 50 * 1e6)
+    step, call = statistics.median(steps), statistics.median(calls)
+    g, gd = np.zeros((fl.n_flanks, 3)), np.zeros((fl.n_flanks, 3))
+    K.flank_kinematics(st.x, m.fl_dofs, m.fl_G, g)
+    K.flank_kinematics(st.v, m.fl_dofs, m.fl_G, gd)
+    skip = np.zeros(fl.n_flanks, np.bool_)
+    K.back_flanks_out_of_reach(g, fl.back, sim.reach, fl.gap, skip)
+    cells = (st.x[m.i_phi], fl.s0, fl.sigma, fl.s_lo, fl.s_hi, fl.kappa, fl.z, fl.dz,
+             fl.len_factor, fl.time_varying, fl.k_const, fl.tab_s0, fl.tab_ds, fl.tab_k, fl.tab_e,
+             fl.p_bt, fl.advance, skip, sim.cs, sim.cz, sim.ck, sim.ce)
+    t_cells = timed(_cells, *cells)
+    K.flank_cells_masked(*cells)
+    h = m.config.solver.h
+    wk, wc = sim.beta * h * h, sim.gamma * h
+    fm, S, act = np.zeros((fl.n_flanks, 3)), np.zeros((fl.n_flanks, 3, 3)), np.zeros(fl.n_flanks,
+                                                                                      np.int64)
+    t_contact = timed(_contact, g, gd, fl.gap, m.mesh_eta, sim.cs, sim.cz, sim.ck, sim.ce, wk, wc,
+                      skip, fm, S, act)
+    J0inv, W, Q = sim._lhs(h)
+    y = np.random.default_rng(0).random(sim.n)
+    z = np.random.default_rng(1).random(3 * fl.n_flanks)
+    t_wood = timed(_woodbury, y, z, W, Q, S, act, np.zeros(sim.n))
+    t_mv = timed(_matvec, J0inv, st.x, np.zeros(sim.n))
+    Mi, Mj, Mv, Ki, Kj, Kv, Ci, Cj, Cv = sim._csr
+    t_csr = timed(_csr, Ki, Kj, Kv, Ci, Cj, Cv, Mi, Mj, Mv, st.x, st.v, st.a, np.zeros(sim.n),
+                  np.zeros(sim.n))
+    t_out = timed(_outputs, st.x, st.v, st.phi_f, st.inputs, sim._rb, sim._rl, sim._ib, sim._il,
+                  sim.cs, sim.cz, sim.ck, sim.ce, np.zeros(len(sim.names)))
+    n_cells = int((sim.ck > 0).sum())
+    print(f"reference stage, rated case, h = {h:g} s: {sim.n} dof, {int(act.astype(bool).sum())} "
+          f"loaded flanks, {n_cells} cells with stiffness, "
+          f"{st.iterations / st.steps:.2f} Newton passes per step")
+    print(f"{'piece':<58} {'us':>6}")
+    rows = [("whole internal step (in the solver)", step),
+            ("  cell geometry and stiffness, drive flanks (once per step)", t_cells),
+            ("  contact forces and tangent (once per Newton pass)", t_contact),
+            ("  Woodbury solve, capacitance system 3 x loaded flanks", t_wood),
+            ("  dense J0^-1 r (once per pass)", t_mv),
+            ("  sparse M a + K x + C v (first pass)", t_csr),
+            ("whole 1 ms communication step (10 internal steps + outputs)", call),
+            ("  outputs incl. cells, unpacking the model (per call)", t_out),
+            ("  per-call cost beyond 10 steps", call - 10 * step)]
+    for name, us in rows:
+        print(f"{name:<58} {us:6.2f}")
+
+
+if __name__ == "__main__":
+    main()
