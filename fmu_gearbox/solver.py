@@ -27,9 +27,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from math import ceil, isfinite, pi
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from .kernel_cache import kernel
 from .errors import ConfigError, SolverError
@@ -599,5 +602,6 @@ def run(model: LumpedModel, profile, t_end: float, dt: float, t0: float = 0.0,
         it = tqdm(it, desc="simulate", unit="step")
     for i in it:
         rows[i] = sim.advance(times[i], profile(times[i - 1]))
+    import pandas as pd  # here, not at the top: the FMU never needs it (0.4 s of import)
     df = pd.DataFrame(rows, index=pd.Index(times, name="time"), columns=list(sim.names))
     return df
