@@ -68,9 +68,11 @@ def _csr(n, Ki, Kj, Kv, Ci, Cj, Cv, Mi, Mj, Mv, x, v, a, out, r):
 
 
 @njit
-def _outputs(n, x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y):
-    for i in range(n):
-        K.outputs_at_packed(x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y)
+def _outputs(n, x, v, a, phi_f, fprev, u, J0inv, W, Q, rb, rl, ib, il, cs, cz, ck, ce, stats,
+             kg_buf, kg_idx, kg_last, y):
+    for i in range(n):  # no steps: unpacking, cells and outputs of the current state
+        K.advance_outputs(0, 1e-4, x, v, a, phi_f, fprev, u, u, J0inv, W, Q, rb, rl, ib, il, cs,
+                          cz, ck, ce, stats, kg_buf, kg_idx, kg_last, False, y)
 
 
 def timed(fn, *args) -> float:
@@ -126,8 +128,10 @@ def main() -> None:
     Mi, Mj, Mv, Ki, Kj, Kv, Ci, Cj, Cv = sim._csr
     t_csr = timed(_csr, Ki, Kj, Kv, Ci, Cj, Cv, Mi, Mj, Mv, st.x, st.v, st.a, np.zeros(sim.n),
                   np.zeros(sim.n))
-    t_out = timed(_outputs, st.x, st.v, st.phi_f, st.inputs, sim._rb, sim._rl, sim._ib, sim._il,
-                  sim.cs, sim.cz, sim.ck, sim.ce, np.zeros(len(sim.names)))
+    t_out = timed(_outputs, st.x, st.v, st.a, st.phi_f, st.fprev, st.inputs, J0inv, W, Q,
+                  sim._rb, sim._rl, sim._ib, sim._il, sim.cs, sim.cz, sim.ck, sim.ce,
+                  np.zeros(2, np.int64), st.kg_buf, st.kg_idx, st.kg_last,
+                  np.zeros(len(sim.names)))
     n_cells = int((sim.ck > 0).sum())
     print(f"reference stage, rated case, h = {h:g} s: {sim.n} dof, {int(act.astype(bool).sum())} "
           f"loaded flanks, {n_cells} cells with stiffness, "
@@ -140,7 +144,7 @@ def main() -> None:
             ("  dense J0^-1 r (once per pass)", t_mv),
             ("  sparse M a + K x + C v (first pass)", t_csr),
             ("whole 1 ms communication step (10 internal steps + outputs)", call),
-            ("  outputs incl. cells, unpacking the model (per call)", t_out),
+            ("  a call without steps: unpacking, cells, outputs", t_out),
             ("  per-call cost beyond 10 steps", call - 10 * step)]
     for name, us in rows:
         print(f"{name:<58} {us:6.2f}")

@@ -374,12 +374,18 @@ def woodbury_core(y, z, W, Q, S, active, out, ws_A, ws_b, ws_idx, ws_piv):
                     ws_A[3 * a + ra, 3 * b + cb] = acc
             ws_A[3 * a + ra, 3 * a + ra] += 1.0
     _lu_solve(ws_A, ws_b, m, ws_piv)
-    for i in range(n):
+    _subtract_low_rank(y, W, ws_idx, na, ws_b, out)
+
+
+@njit(cache=CACHE)
+def _subtract_low_rank(y, W, idx, na, u, out):
+    """out = y - sum over loaded flanks a of W[:, 3 idx[a] : +3] u[3 a : +3]."""
+    for i in range(y.shape[0]):
         acc = y[i]
         for a in range(na):
-            fa = ws_idx[a]
+            fa = idx[a]
             for c in range(3):
-                acc -= W[i, 3 * fa + c] * ws_b[3 * a + c]
+                acc -= W[i, 3 * fa + c] * u[3 * a + c]
         out[i] = acc
 
 
@@ -529,13 +535,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
             for k in range(3):
                 acc += La[r, k] * ws_b[3 * a + k]
             u[3 * a + r] = acc
-    for i in range(n):
-        acc = y[i]
-        for a in range(na):
-            fa = ws_idx[a]
-            for c in range(3):
-                acc -= W[i, 3 * fa + c] * u[3 * a + c]
-        out[i] = acc
+    _subtract_low_rank(y, W, ws_idx, na, u, out)
     return True
 
 
@@ -1105,11 +1105,13 @@ def _unpack_int(b, L):
 
 @njit(cache=CACHE)
 def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, rl, ib, il,
-                    cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, y):
+                    cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, record, y):
     """n_steps implicit steps (newmark_steps) with inputs u = [w_c, tau_c, w_s, tau_s] ramped
-    from u0 to u1, then all outputs into y with the cycle-mean K_gamma; rb/rl and ib/il are the
-    packed model (REAL_FIELDS, INT_FIELDS). Returns newmark_steps' code; on failure the state
-    arrays are restored to their values before the call and y is not written."""
+    from u0 to u1, then all outputs into y; rb/rl and ib/il are the packed model (REAL_FIELDS,
+    INT_FIELDS). With record, the sun-mesh forces enter the K_gamma window and y gets the
+    cycle mean, else the instantaneous K_gamma (n_steps = 0, record False: the outputs of the
+    current state). Returns newmark_steps' code; on failure the state arrays are restored to
+    their values before the call and y is not written."""
     (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
      fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
      gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
@@ -1172,30 +1174,10 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic, i_sun,
                ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, reach, n_steps > 0, cs, cz, ck, ce,
                mo, bo, y)
-    f_sp = np.empty(N)
-    for j in range(N):
-        f_sp[j] = mo[j, 0]
-    kgamma_update(x[ic], f_sp, kg_buf, kg_idx, kg_last, window)
-    y[y.shape[0] - 3] = kgamma_cycle_mean(kg_buf, kg_idx, kg_last, window)
+    if record:
+        f_sp = np.empty(N)
+        for j in range(N):
+            f_sp[j] = mo[j, 0]
+        kgamma_update(x[ic], f_sp, kg_buf, kg_idx, kg_last, window)
+        y[y.shape[0] - 3] = kgamma_cycle_mean(kg_buf, kg_idx, kg_last, window)
     return 0
-
-
-@njit(cache=CACHE)
-def outputs_at_packed(x, v, phi_f, u, rb, rl, ib, il, cs, cz, ck, ce, y):
-    """outputs_at with the packed model of advance_outputs (K_gamma instantaneous)."""
-    (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
-     fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
-     gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
-     dof_scale, fl_normal, fl_er, fl_et, fl_hand, sh_tq, sh_k, sh_c, Bp, kb, cb, sup_k, sup_c,
-     sc) = _unpack_real(rb, rl)
-    (Mi, Mj, Ki, Kj, Ci, Cj, torque_dofs, fl_dofs, tv_i, back_i, b_off, fl_mesh, fl_planet,
-     sh_mode, sh_q, sh_dof, sup_off, speed_src, torque_src, isc) = _unpack_int(ib, il)
-    N = Bp.shape[0]
-    mo = np.empty((2 * N, 9))
-    bo = np.empty(8 + 5 * N + 13 + 1)
-    outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z,
-               fl_dz, fl_len, tv_i != 0, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
-               sc[0], sc[1], fl_dofs, fl_G, fl_mesh, back_i != 0, fl_planet, fl_normal, fl_er,
-               fl_et, fl_hand, gap, eta, sc[6], sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, sc[7],
-               isc[0], isc[2], isc[3], Bp, kb, cb, sup_off, sup_k, sup_c, reach, False, cs, cz,
-               ck, ce, mo, bo, y)

@@ -486,7 +486,7 @@ class Simulator:
         rc = kernel.advance_outputs(n_sub, h, st.x, st.v, st.a, st.phi_f, st.fprev, u0, u1,
                                     J0inv, W, Q, self._rb, self._rl, self._ib, self._il,
                                     self.cs, self.cz, self.ck, self.ce, stats, st.kg_buf,
-                                    st.kg_idx, st.kg_last, y)
+                                    st.kg_idx, st.kg_last, True, y)
         if rc != 0:
             if a_before is not None:
                 st.a, st.fprev = a_before, fprev_before
@@ -530,8 +530,11 @@ class Simulator:
         mean recorded so far (advance records each communication point)."""
         st = self.state
         y = np.zeros(len(self.names))
-        kernel.outputs_at_packed(st.x, st.v, st.phi_f, st.inputs, self._rb, self._rl,
-                                 self._ib, self._il, self.cs, self.cz, self.ck, self.ce, y)
+        J0inv, W, Q = self._lhs(self.h)
+        kernel.advance_outputs(0, self.h, st.x, st.v, st.a, st.phi_f, st.fprev, st.inputs,
+                               st.inputs, J0inv, W, Q, self._rb, self._rl, self._ib, self._il,
+                               self.cs, self.cz, self.ck, self.ce, np.zeros(2, np.int64),
+                               st.kg_buf, st.kg_idx, st.kg_last, False, y)
         if st.kg_idx[2]:
             y[-3] = kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last,
                                              self._kg_window)
