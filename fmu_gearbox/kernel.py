@@ -158,11 +158,13 @@ def back_flanks_out_of_reach(g, back, reach, gap, out):
 
 
 @njit(cache=CACHE, fastmath={"reassoc", "contract"})
-def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S, out_active):
+def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S, out_active,
+                   tangent=True):
     """Flank force moments (sum f, sum f s, sum f z) and tangent S = sum w b b^T.
 
     wk, wc: weights of stiffness and damping in the tangent (statics: 1, 0; Newmark:
-    beta h^2, gamma h). Flanks with skip[f] have no cells. Returns the number of loaded cells.
+    beta h^2, gamma h); without tangent, out_S is left alone. Flanks with skip[f] have no cells.
+    Returns the number of loaded cells.
     The cell loop has no branches (open cells and empty slots contribute zeros), so it
     vectorises; the sums are reassociated, which changes results only at rounding level.
     """
@@ -171,7 +173,8 @@ def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S,
     nz = cs.shape[2]
     total = 0
     for f in range(F):
-        out_S[f, :, :] = 0.0
+        if tangent:
+            out_S[f, :, :] = 0.0
         out_fm[f, :] = 0.0
         out_active[f] = 0
         if skip[f]:
@@ -204,13 +207,21 @@ def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S,
                 f0 += fi
                 f1 += fi * s
                 f2 += fi * zz
-                w = wk * dfd + wc * dfdd
-                s00 += w
-                s01 += w * s
-                s02 += w * zz
-                s11 += w * s * s
-                s12 += w * s * zz
-                s22 += w * zz * zz
+                if tangent:
+                    w = wk * dfd + wc * dfdd
+                    s00 += w
+                    s01 += w * s
+                    s02 += w * zz
+                    s11 += w * s * s
+                    s12 += w * s * zz
+                    s22 += w * zz * zz
+        out_fm[f, 0] = f0
+        out_fm[f, 1] = f1
+        out_fm[f, 2] = f2
+        out_active[f] = n_act
+        total += n_act
+        if not tangent:
+            continue
         out_S[f, 0, 0] = s00
         out_S[f, 0, 1] = s01
         out_S[f, 1, 0] = s01
@@ -220,11 +231,6 @@ def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S,
         out_S[f, 1, 2] = s12
         out_S[f, 2, 1] = s12
         out_S[f, 2, 2] = s22
-        out_fm[f, 0] = f0
-        out_fm[f, 1] = f1
-        out_fm[f, 2] = f2
-        out_active[f] = n_act
-        total += n_act
     return total
 
 
@@ -650,7 +656,9 @@ def newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, 
                     for c in range(3):
                         g[f, c] += bh2 * gda[f, c]
                         gd[f, c] += gh * gda[f, c]
-                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
+                # forces only: the tangent is needed only if this pass has to solve again
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active,
+                               False)
                 for f in range(F):
                     for c in range(3):
                         acc = (1.0 + alpha) * (fm[f, c] - fm_old[f, c])
@@ -692,6 +700,7 @@ def newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, 
                         stats[0] += 1
                         converged = True
                         break
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
                 _gather_active(y, fl_dofs, fl_G, active, z)
             for f in range(F):
                 prev_active[f] = active[f]
