@@ -203,8 +203,9 @@ def instantiate_times(fmu, repeat):
     return statistics.median(ts), statistics.median(fresh)
 
 
-def ivp_comparison(quick: bool):
-    """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case."""
+def ivp_comparison(quick: bool, repeat: int = 5):
+    """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case; the wall
+    times of ours and of each method's matched tolerance are medians of ``repeat`` runs."""
     from scipy.integrate import solve_ivp
     from ivp import ModelODE, sample_force
     m = model_for(("speed", "torque"))
@@ -227,21 +228,27 @@ def ivp_comparison(quick: bool):
 
     ref, _, _ = ours(m.config.solver.h / 32)
     mine, wall_mine, steps = ours(m.config.solver.h)
+    wall_mine = statistics.median([wall_mine] + [ours(m.config.solver.h)[1]
+                                                 for _ in range(repeat - 1)])
     err_mine = np.sqrt(np.mean((mine - ref) ** 2)) / f_st
     res = {"window_s": t_end, "reference": "ours at h/32", "ours": {
         "rms_error": err_mine, "wall_s": wall_mine, "steps": steps}}
     sim = Simulator(m)
     sim.initialize(0.0, inp)
     rtols = (1e-1, 1e-2, 1e-3, 1e-4) if quick else (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5)
+    scale = np.concatenate([np.full(sim.n, 1e-6), np.full(sim.n, 1e-4)])
+
+    def solve(method, rtol):
+        ode = ModelODE(sim, inp)
+        t0 = time.perf_counter()
+        sol = solve_ivp(ode.rhs, (0.0, t_end), ode.y0(), method=method, t_eval=t_out,
+                        rtol=rtol, atol=rtol * scale, jac=ode.jac)
+        return sol, ode, time.perf_counter() - t0
+
     for method in ("Radau", "BDF", "LSODA"):
         rows = []
         for rtol in rtols:
-            ode = ModelODE(sim, inp)
-            scale = np.concatenate([np.full(sim.n, 1e-6), np.full(sim.n, 1e-4)])
-            t0 = time.perf_counter()
-            sol = solve_ivp(ode.rhs, (0.0, t_end), ode.y0(), method=method, t_eval=t_out,
-                            rtol=rtol, atol=rtol * scale, jac=ode.jac)
-            wall = time.perf_counter() - t0
+            sol, ode, wall = solve(method, rtol)
             if not sol.success:
                 rows.append({"rtol": rtol, "ok": False, "wall_s": wall, "msg": sol.message})
                 continue
@@ -250,6 +257,8 @@ def ivp_comparison(quick: bool):
             rows.append({"rtol": rtol, "ok": True, "wall_s": wall, "rms_error": err,
                          "nfev": ode.nfev})
             if err <= err_mine:
+                rows[-1]["wall_s"] = statistics.median(
+                    [wall] + [solve(method, rtol)[2] for _ in range(repeat - 1)])
                 break
         matched = [r for r in rows if r.get("ok") and r["rms_error"] <= err_mine]
         res[method] = {"runs": rows, "matched": matched[0] if matched else None}
@@ -293,7 +302,7 @@ def main() -> None:
     out["null_fmu_us_per_comm_step"] = statistics.median(floors) * 1e6
     tin, tfresh = instantiate_times(fmu, a.repeat)
     out["instantiate_init_s"] = {"in_process": tin, "fresh_process_incl_imports": tfresh}
-    out["solve_ivp"] = ivp_comparison(a.quick)
+    out["solve_ivp"] = ivp_comparison(a.quick, a.repeat)
 
     print(f"machine: {out['machine']['cpu']}, {out['machine']['cores']} cores, "
           f"numba {out['machine']['numba']}")
