@@ -300,3 +300,29 @@ def test_a_failed_advance_leaves_the_state_as_it_was():
     sim.set_state(before)
     y2 = sim.advance(2e-3, FlangeInputs(carrier_w=W20, sun_tau=ts))
     assert np.array_equal(y1, y2)
+
+
+def test_hht_alpha_converges_to_the_newmark_solution():
+    """HHT-alpha (alpha = -0.1) is second order and only damps the high frequencies: on the
+    steady 20 rpm case its mean sun-mesh force equals that of a Newmark reference at h/8
+    (measured 4e-6 apart) and stays within the SPEC §5 RMS criterion of it. Dropping the
+    previous step's residual alpha * (f_int - f_ext) from the HHT balance moves the mean by
+    1.6e-4 (tried), so the 3e-5 tolerance catches it."""
+    m = model_from(small_sun_inertia())
+    h = m.config.solver.h
+    ts = -TC / m.kin.ratio
+    tm = 2 * pi / (m.kin.mesh_teeth * W20)
+    prof = lambda t: FlangeInputs(carrier_w=W20, sun_tau=ts)  # noqa: E731
+
+    def forces(sim):
+        sim.initialize(0.0, prof(0.0))
+        c = sim.names.index("mesh.sp[1].F_n")
+        return np.array([sim.advance(i * tm / 40, prof(0.0))[c] for i in range(1, 12 * 40 + 1)])
+
+    hht = Simulator(m, scheme="hht", hht_alpha=-0.1)
+    assert hht.alpha == -0.1 and hht.gamma == pytest.approx(0.6)
+    f_hht = forces(hht)[6 * 40:]
+    f_ref = forces(Simulator(m, h=h / 8))[6 * 40:]
+    f_st = closed_forms(m)["F_n"]
+    assert f_hht.mean() == pytest.approx(f_ref.mean(), rel=3e-5)
+    assert np.sqrt(np.mean((f_hht - f_ref) ** 2)) <= 5e-3 * f_st
