@@ -185,6 +185,30 @@ def test_second_order_on_a_smooth_constant_stiffness_case():
     assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
 
 
+def test_zero_hold_stays_second_order_across_input_jumps():
+    """solver.input_hold = "zero": the torque jumps at every communication point (a staircase
+    0.9, 0.8, ... of the initial torque). Restarting Newmark from the acceleration that
+    balances the new forces keeps the error ratio ~4 per halving of h; started from the old
+    acceleration the scheme is first order across each jump (ratio ~2)."""
+    raw = small_sun_inertia(**{"mesh.model": "constant", "mesh.k_sp": 5e9, "mesh.k_rp": 6e9,
+                               "mesh.slices": 4})
+    m = model_from(raw)
+    ts = -TC / m.kin.ratio
+
+    def response(h):
+        sim = Simulator(m, h=h, input_hold="zero")
+        sim.initialize(0.0, FlangeInputs(carrier_w=0.0, sun_tau=ts))
+        out = []
+        for i in range(1, 11):
+            tau = (1.0 - 0.1 * ((i + 1) // 2)) * ts  # a new value every other step
+            out.append(sim.advance(i * 1e-3, FlangeInputs(carrier_w=0.0, sun_tau=tau)))
+        return np.array(out)[:, sim.names.index("mesh.sp[1].F_n")]
+
+    ref = response(6.25e-7)
+    errs = [np.abs(response(h) - ref).max() for h in (1e-5, 5e-6, 2.5e-6)]
+    assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
+
+
 def reversal_run(h, t_end=0.06):
     m = model_from(small_sun_inertia(**{"flanges.sun.external_inertia": 200.0}))
     ts = -TC / m.kin.ratio
