@@ -546,7 +546,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
 
 
 @njit(cache=CACHE)
-def newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
+def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
                   speed_vec, phi_f, w_f0, w_f1, torque_dofs, tau_f0, tau_f1,
                   fl_dofs, fl_G, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
                   fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
@@ -1035,7 +1035,7 @@ def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_ka
 # table (offset and shape per field), and the entry point unpacks views (no copies).
 # The order of the fields here is the order of the tuples _unpack_* return.
 REAL_FIELDS = (
-    ("M", 2), ("K", 2), ("C", 2), ("Mv", 1), ("Kv", 1), ("Cv", 1), ("fext_base", 1),
+    ("K", 2), ("C", 2), ("Mv", 1), ("Kv", 1), ("Cv", 1), ("fext_base", 1),
     ("fext_k", 1), ("fext_c", 1), ("speed_vec", 2), ("fl_G", 3), ("fl_s0", 1),
     ("fl_sigma", 1), ("fl_slo", 1), ("fl_shi", 1), ("fl_kappa", 1), ("fl_z", 2), ("fl_dz", 1),
     ("fl_len", 1), ("fl_kc", 1), ("fl_tab_s0", 1), ("fl_tab_ds", 1), ("fl_tab_k", 2),
@@ -1092,16 +1092,16 @@ def _v3(b, lay, k):
 
 @njit(cache=CACHE)
 def _unpack_real(b, L):
-    return (_v2(b, L, 0), _v2(b, L, 1), _v2(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
-            _v1(b, L, 6), _v1(b, L, 7), _v1(b, L, 8), _v2(b, L, 9), _v3(b, L, 10),
-            _v1(b, L, 11), _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v1(b, L, 15),
-            _v2(b, L, 16), _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19), _v1(b, L, 20),
-            _v1(b, L, 21), _v2(b, L, 22), _v2(b, L, 23), _v1(b, L, 24), _v1(b, L, 25),
-            _v2(b, L, 26), _v1(b, L, 27), _v1(b, L, 28), _v1(b, L, 29), _v1(b, L, 30),
-            _v1(b, L, 31), _v1(b, L, 32), _v1(b, L, 33), _v1(b, L, 34), _v1(b, L, 35),
-            _v1(b, L, 36), _v1(b, L, 37), _v2(b, L, 38), _v2(b, L, 39), _v2(b, L, 40),
-            _v1(b, L, 41), _v2(b, L, 42), _v1(b, L, 43), _v1(b, L, 44), _v3(b, L, 45),
-            _v2(b, L, 46), _v2(b, L, 47), _v2(b, L, 48), _v2(b, L, 49), _v1(b, L, 50))
+    return (_v2(b, L, 0), _v2(b, L, 1), _v1(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
+            _v1(b, L, 6), _v1(b, L, 7), _v2(b, L, 8), _v3(b, L, 9), _v1(b, L, 10), _v1(b, L, 11),
+            _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v2(b, L, 15), _v1(b, L, 16),
+            _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19), _v1(b, L, 20), _v2(b, L, 21),
+            _v2(b, L, 22), _v1(b, L, 23), _v1(b, L, 24), _v2(b, L, 25), _v1(b, L, 26),
+            _v1(b, L, 27), _v1(b, L, 28), _v1(b, L, 29), _v1(b, L, 30), _v1(b, L, 31),
+            _v1(b, L, 32), _v1(b, L, 33), _v1(b, L, 34), _v1(b, L, 35), _v1(b, L, 36),
+            _v2(b, L, 37), _v2(b, L, 38), _v2(b, L, 39), _v1(b, L, 40), _v2(b, L, 41),
+            _v1(b, L, 42), _v1(b, L, 43), _v3(b, L, 44), _v2(b, L, 45), _v2(b, L, 46),
+            _v2(b, L, 47), _v2(b, L, 48), _v1(b, L, 49))
 
 
 @njit(cache=CACHE)
@@ -1121,7 +1121,7 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
     cycle mean, else the instantaneous K_gamma (n_steps = 0, record False: the outputs of the
     current state). Returns newmark_steps' code; on failure the state arrays are restored to
     their values before the call and y is not written."""
-    (M, K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
+    (K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
      fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
      gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
      dof_scale, fl_normal, fl_er, fl_et, fl_hand, sh_tq, sh_k, sh_c, Bp, kb, cb, sup_k, sup_c,
@@ -1159,7 +1159,7 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
     a0 = a.copy()
     phi0 = phi_f.copy()
     fprev0 = fprev.copy()
-    rc = newmark_steps(n_steps, h, x, v, a, M, K, C, J0inv, W, Q, fext_base, fext_k,
+    rc = newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k,
                        fext_c, speed_vec, phi_f, w0, w1, torque_dofs, t0, t1, fl_dofs, fl_G,
                        fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz, fl_len, tv,
                        fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt, adv, gap, eta,

@@ -222,7 +222,7 @@ class Simulator:
         fl = m.flanks
         Mi, Mj, Mv, Ki, Kj, Kv, Ci, Cj, Cv = self._csr
         real = dict(
-            M=m.M, K=m.K, C=m.C, Mv=Mv, Kv=Kv, Cv=Cv, fext_base=self.fext_base,
+            K=m.K, C=m.C, Mv=Mv, Kv=Kv, Cv=Cv, fext_base=self.fext_base,
             fext_k=self.fext_k, fext_c=self.fext_c, speed_vec=self.speed_vec, fl_G=m.fl_G,
             fl_s0=fl.s0, fl_sigma=fl.sigma, fl_slo=fl.s_lo, fl_shi=fl.s_hi, fl_kappa=fl.kappa,
             fl_z=fl.z, fl_dz=fl.dz, fl_len=fl.len_factor, fl_kc=fl.k_const,
