@@ -39,7 +39,7 @@ def _cells(n, phi, s0, sg, lo, hi, ka, z, dz, lf, tv, kc, ts, td, tk, te, p, adv
 @njit
 def _contact(n, g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, act):
     for i in range(n):
-        K.contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, act)
+        K.contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, act, True)
 
 
 @njit

@@ -159,7 +159,7 @@ def back_flanks_out_of_reach(g, back, reach, gap, out):
 
 @njit(cache=CACHE, fastmath={"reassoc", "contract"})
 def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S, out_active,
-                   tangent=True):
+                   tangent):
     """Flank force moments (sum f, sum f s, sum f z) and tangent S = sum w b b^T.
 
     wk, wc: weights of stiffness and damping in the tangent (statics: 1, 0; Newmark:
@@ -305,7 +305,7 @@ def internal_forces(x, v, K, C, fl_dofs, fl_G, cs, cz, ck, ce, gap, eta, wk, wc,
     flank_kinematics(x, fl_dofs, fl_G, g)
     flank_kinematics(v, fl_dofs, fl_G, gd)
     nact = contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc,
-                          np.zeros(cs.shape[0], np.bool_), fm, S, active)
+                          np.zeros(cs.shape[0], np.bool_), fm, S, active, True)
     scatter_flank_forces(fm, fl_dofs, fl_G, out)
     rotating_frame_forces(x, v, v[ic], acc_c, x[ic], b_off, b_m, b_jd, b_jp, b_k, b_rad,
                           b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity, out)
@@ -636,7 +636,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                 _csr_matvec(Ki, Kj, Kv, x, fint, 1.0, False)
                 _csr_matvec(Ci, Cj, Cv, v, fint, 1.0, True)
                 flank_kinematics(v, fl_dofs, fl_G, gd)
-                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active, True)
                 scatter_flank_forces(fm, fl_dofs, fl_G, fint)
                 for i in range(n):
                     frot[i] = 0.0
@@ -700,7 +700,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                         stats[0] += 1
                         converged = True
                         break
-                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active)
+                contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active, True)
                 _gather_active(y, fl_dofs, fl_G, active, z)
             for f in range(F):
                 prev_active[f] = active[f]
@@ -1072,44 +1072,50 @@ def pack(fields, values: dict, dtype):
 
 
 @njit(cache=CACHE)
-def _v1(b, lay, k):
-    o = lay[k, 0]
-    return b[o:o + lay[k, 1]]
+def _v1(b, row):
+    """1-d view of field (offset, n0) = row[:2] of buffer b. The layout row, not a literal
+    index, is passed: numba would compile one specialisation per literal (minutes in all)."""
+    return b[row[0]:row[0] + row[1]]
 
 
 @njit(cache=CACHE)
-def _v2(b, lay, k):
-    o = lay[k, 0]
-    return b[o:o + lay[k, 1] * lay[k, 2]].reshape((lay[k, 1], lay[k, 2]))
+def _v2(b, row):
+    return b[row[0]:row[0] + row[1] * row[2]].reshape((row[1], row[2]))
 
 
 @njit(cache=CACHE)
-def _v3(b, lay, k):
-    o = lay[k, 0]
-    return b[o:o + lay[k, 1] * lay[k, 2] * lay[k, 3]].reshape((lay[k, 1], lay[k, 2],
-                                                               lay[k, 3]))
+def _v3(b, row):
+    return b[row[0]:row[0] + row[1] * row[2] * row[3]].reshape((row[1], row[2], row[3]))
 
 
 @njit(cache=CACHE)
 def _unpack_real(b, L):
-    return (_v2(b, L, 0), _v2(b, L, 1), _v1(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
-            _v1(b, L, 6), _v1(b, L, 7), _v2(b, L, 8), _v3(b, L, 9), _v1(b, L, 10), _v1(b, L, 11),
-            _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v2(b, L, 15), _v1(b, L, 16),
-            _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19), _v1(b, L, 20), _v2(b, L, 21),
-            _v2(b, L, 22), _v1(b, L, 23), _v1(b, L, 24), _v2(b, L, 25), _v1(b, L, 26),
-            _v1(b, L, 27), _v1(b, L, 28), _v1(b, L, 29), _v1(b, L, 30), _v1(b, L, 31),
-            _v1(b, L, 32), _v1(b, L, 33), _v1(b, L, 34), _v1(b, L, 35), _v1(b, L, 36),
-            _v2(b, L, 37), _v2(b, L, 38), _v2(b, L, 39), _v1(b, L, 40), _v2(b, L, 41),
-            _v1(b, L, 42), _v1(b, L, 43), _v3(b, L, 44), _v2(b, L, 45), _v2(b, L, 46),
-            _v2(b, L, 47), _v2(b, L, 48), _v1(b, L, 49))
+    return (_v2(b, L[0]), _v2(b, L[1]), _v1(b, L[2]), _v1(b, L[3]), _v1(b, L[4]), _v1(b, L[5]),
+            _v1(b, L[6]), _v1(b, L[7]), _v2(b, L[8]), _v3(b, L[9]), _v1(b, L[10]), _v1(b, L[11]),
+            _v1(b, L[12]), _v1(b, L[13]), _v1(b, L[14]), _v2(b, L[15]), _v1(b, L[16]),
+            _v1(b, L[17]), _v1(b, L[18]), _v1(b, L[19]), _v1(b, L[20]), _v2(b, L[21]),
+            _v2(b, L[22]), _v1(b, L[23]), _v1(b, L[24]), _v2(b, L[25]), _v1(b, L[26]),
+            _v1(b, L[27]), _v1(b, L[28]), _v1(b, L[29]), _v1(b, L[30]), _v1(b, L[31]),
+            _v1(b, L[32]), _v1(b, L[33]), _v1(b, L[34]), _v1(b, L[35]), _v1(b, L[36]),
+            _v2(b, L[37]), _v2(b, L[38]), _v2(b, L[39]), _v1(b, L[40]), _v2(b, L[41]),
+            _v1(b, L[42]), _v1(b, L[43]), _v3(b, L[44]), _v2(b, L[45]), _v2(b, L[46]),
+            _v2(b, L[47]), _v2(b, L[48]), _v1(b, L[49]))
 
 
 @njit(cache=CACHE)
 def _unpack_int(b, L):
-    return (_v1(b, L, 0), _v1(b, L, 1), _v1(b, L, 2), _v1(b, L, 3), _v1(b, L, 4), _v1(b, L, 5),
-            _v1(b, L, 6), _v2(b, L, 7), _v1(b, L, 8), _v1(b, L, 9), _v1(b, L, 10),
-            _v1(b, L, 11), _v1(b, L, 12), _v1(b, L, 13), _v1(b, L, 14), _v1(b, L, 15),
-            _v1(b, L, 16), _v1(b, L, 17), _v1(b, L, 18), _v1(b, L, 19))
+    return (_v1(b, L[0]), _v1(b, L[1]), _v1(b, L[2]), _v1(b, L[3]), _v1(b, L[4]), _v1(b, L[5]),
+            _v1(b, L[6]), _v2(b, L[7]), _v1(b, L[8]), _v1(b, L[9]), _v1(b, L[10]),
+            _v1(b, L[11]), _v1(b, L[12]), _v1(b, L[13]), _v1(b, L[14]), _v1(b, L[15]),
+            _v1(b, L[16]), _v1(b, L[17]), _v1(b, L[18]), _v1(b, L[19]))
+
+
+@njit(cache=CACHE)
+def _copy(src, dst):
+    """dst[:] = src for equal lengths (a loop: slice assignment compiles a shape-error path
+    that cost seconds of compile time)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
 
 
 @njit(cache=CACHE)
@@ -1168,11 +1174,11 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                        cs, cz, ck, ce, g, gd, fm, S, active, fprev, stats, Mi, Mj, Mv, Ki, Kj,
                        Kv, Ci, Cj, Cv)
     if rc != 0:  # the call is transactional: back to the state before it
-        x[:] = x0
-        v[:] = v0
-        a[:] = a0
-        phi_f[:] = phi0
-        fprev[:] = fprev0
+        _copy(x0, x)
+        _copy(v0, v)
+        _copy(a0, a)
+        _copy(phi0, phi_f)
+        _copy(fprev0, fprev)
         return rc
     N = Bp.shape[0]
     mo = np.empty((2 * N, 9))

@@ -493,7 +493,8 @@ class Simulator:
             done = int(stats[1])
             what = "non-finite state" if rc < 0 else "contact iteration did not converge"
             raise SolverError(f"internal step {abs(rc)} of {n_sub} (h = {h:.3g} s) from "
-                              f"t = {st.t + done * h:.6g} s: {what}; state left at t = {st.t:.6g} s")
+                              f"t = {st.t + done * h:.6g} s: {what}; state left at "
+                              f"t = {st.t:.6g} s")
         st.steps += int(stats[1])
         st.iterations += int(stats[0])
         st.t = float(t_next)
