@@ -44,17 +44,19 @@ def _cell_force(k, d, dd, eta):
 
 
 @njit(cache=CACHE)
+def _table_pos(s, s0, inv_ds, n):
+    """(i, c): s lies a fraction c from node i to node i + 1 of a table with n nodes
+    s0 + i / inv_ds; clamped to the ends (held values beyond them)."""
+    u = min(max((s - s0) * inv_ds, 0.0), n - 1.0)
+    i = min(int(u), n - 2)
+    return i, u - i
+
+
+@njit(cache=CACHE)
 def _interp(tab, f, s0, inv_ds, s):
     """tab[f] (nodes s0 + i / inv_ds) linearly interpolated at s, held beyond the ends."""
-    n = tab.shape[1]
-    u = (s - s0) * inv_ds
-    if u <= 0.0:
-        return tab[f, 0]
-    if u >= n - 1:
-        return tab[f, n - 1]
-    i = int(u)
-    w = u - i
-    return tab[f, i] * (1.0 - w) + tab[f, i + 1] * w
+    i, c = _table_pos(s, s0, inv_ds, tab.shape[1])
+    return tab[f, i] + c * (tab[f, i + 1] - tab[f, i])
 
 
 @njit(cache=CACHE)
@@ -124,9 +126,7 @@ def flank_cells_masked(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, tim
                     elif s >= lo:
                         act = 1.0
                 if act > 0.0:
-                    u = min(max((s - t0) * inv_ds, 0.0), ntab - 1.0)
-                    i = min(int(u), ntab - 2)
-                    c = u - i
+                    i, c = _table_pos(s, t0, inv_ds, ntab)
                     out_k[f, p, m] = act * lf * (tab_k[f, i] + c * (tab_k[f, i + 1] -
                                                                      tab_k[f, i]))
                     out_e[f, p, m] = tab_e[f, i] + c * (tab_e[f, i + 1] - tab_e[f, i])
@@ -1123,10 +1123,11 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                     cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, record, y):
     """n_steps implicit steps (newmark_steps) with inputs u = [w_c, tau_c, w_s, tau_s] ramped
     from u0 to u1, then all outputs into y; rb/rl and ib/il are the packed model (REAL_FIELDS,
-    INT_FIELDS). With record, the sun-mesh forces enter the K_gamma window and y gets the
-    cycle mean, else the instantaneous K_gamma (n_steps = 0, record False: the outputs of the
-    current state). Returns newmark_steps' code; on failure the state arrays are restored to
-    their values before the call and y is not written."""
+    INT_FIELDS). With record, the sun-mesh forces enter the K_gamma window (the caller leaves
+    room for a row); kpi.K_gamma is the cycle mean once the window holds forces, else the
+    instantaneous value (n_steps = 0, record False: the outputs of the current state). Returns
+    newmark_steps' code; on failure the state arrays are restored to their values before the
+    call and y is not written."""
     (K, C, Mv, Kv, Cv, fext_base, fext_k, fext_c, speed_vec, fl_G, fl_s0, fl_sigma, fl_slo,
      fl_shi, fl_kappa, fl_z, fl_dz, fl_len, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
      gap, eta, reach, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity,
@@ -1194,5 +1195,6 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
         for j in range(N):
             f_sp[j] = mo[j, 0]
         kgamma_update(x[ic], f_sp, kg_buf, kg_idx, kg_last, window)
+    if kg_idx[2]:
         y[y.shape[0] - 3] = kgamma_cycle_mean(kg_buf, kg_idx, kg_last, window)
     return 0

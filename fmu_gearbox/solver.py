@@ -247,7 +247,6 @@ class Simulator:
         self._ib, self._il = kernel.pack(kernel.INT_FIELDS, ints, np.int64)
         self._y = np.zeros(len(self.names))
         self._stats = np.zeros(2, dtype=np.int64)  # (Newton iterations, steps) of a call
-        self._lhs_h, self._lhs_last = None, None
 
     def _lhs(self, h: float):
         key = h
@@ -418,9 +417,7 @@ class Simulator:
             self.cells_at(x[m.i_phi])
             fint = self.internal_forces(x, v, alpha)
             st.fprev = fint - self._fext(st, inputs)
-        y = self.outputs()
-        self._record_kgamma(y)
-        return y
+        return self.outputs(record=True)
 
     def _fext(self, st: SimState, inputs: FlangeInputs) -> np.ndarray:
         f = self.fext_base.copy()
@@ -473,13 +470,8 @@ class Simulator:
             if not np.array_equal(u1, st.inputs):
                 a_before, fprev_before = st.a.copy(), st.fprev.copy()
                 self._consistent_acceleration(st, FlangeInputs(*u1))
-        if h == self._lhs_h:
-            J0inv, W, Q = self._lhs_last
-        else:
-            J0inv, W, Q = self._lhs_last = self._lhs(h)
-            self._lhs_h = h
-        if st.kg_idx[1] >= st.kg_buf.shape[0]:
-            _kg_make_room(st)
+        J0inv, W, Q = self._lhs(h)
+        _kg_make_room(st)
         stats = self._stats
         y = self._y
         # the kernel restores x, v, a, phi_f and fprev itself when it fails
@@ -526,44 +518,28 @@ class Simulator:
         self.state = state.copy()
 
     # ----------------------------------------------------------------------------------
-    def outputs(self) -> np.ndarray:
+    def outputs(self, record: bool = False) -> np.ndarray:
         """Output vector (see output_names) at the current state; kpi.K_gamma is the cycle
-        mean recorded so far (advance records each communication point)."""
+        mean of what has been recorded (advance records every communication point; record
+        adds this one)."""
         st = self.state
         y = np.zeros(len(self.names))
         J0inv, W, Q = self._lhs(self.h)
+        if record:
+            _kg_make_room(st)
         kernel.advance_outputs(0, self.h, st.x, st.v, st.a, st.phi_f, st.fprev, st.inputs,
                                st.inputs, J0inv, W, Q, self._rb, self._rl, self._ib, self._il,
                                self.cs, self.cz, self.ck, self.ce, np.zeros(2, np.int64),
-                               st.kg_buf, st.kg_idx, st.kg_last, False, y)
-        if st.kg_idx[2]:
-            y[-3] = kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last,
-                                             self._kg_window)
+                               st.kg_buf, st.kg_idx, st.kg_last, record, y)
         return y
-
-    def _record_kgamma(self, y: np.ndarray) -> None:
-        st = self.state
-        n_p = self.model.n_planets
-        i0 = self.names.index("mesh.sp[1].F_n")
-        f = np.ascontiguousarray(y[i0:i0 + n_p * len(MESH_FIELDS):len(MESH_FIELDS)])
-        if st.kg_idx[1] >= st.kg_buf.shape[0]:
-            _kg_make_room(st)
-        kernel.kgamma_update(float(st.x[self.model.i_phi]), f, st.kg_buf, st.kg_idx,
-                             st.kg_last, self._kg_window)
-        y[-3] = kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last, self._kg_window)
-
-    def cycle_mean_kgamma(self) -> float:
-        """K_gamma from the planets' sun-mesh forces averaged over the last mesh cycle (carrier
-        angle window 2 pi / z_r, trapezoid in angle); the instantaneous value until a full
-        cycle has been seen (or while the carrier stands or turns back)."""
-        st = self.state
-        return float(kernel.kgamma_cycle_mean(st.kg_buf, st.kg_idx, st.kg_last,
-                                              self._kg_window))
 
 
 def _kg_make_room(st: SimState) -> None:
-    """Room for one more K_gamma row: drop rows before the window, or double the buffer."""
+    """Room for one more K_gamma row: if the buffer is full, drop rows before the window or
+    double it."""
     s, e = int(st.kg_idx[0]), int(st.kg_idx[1])
+    if e < st.kg_buf.shape[0]:
+        return
     if s > 0:
         st.kg_buf[:e - s] = st.kg_buf[s:e]
         st.kg_idx[0], st.kg_idx[1] = 0, e - s
