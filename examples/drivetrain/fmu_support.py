@@ -149,6 +149,48 @@ def step_rejection(store, model, t_fmu, current_time, step_size):
     return None
 
 
+def initialize(slave, model_cls, start) -> None:
+    """exitInitializationMode of a companion slave: build model_cls from the variable values
+    and check it, then ``start(model, v) -> (state, outputs)``. Any problem is logged as an
+    error and leaves the slave uninitialized (doStep then rejects); nothing raises."""
+    st = slave.store
+    try:
+        slave.model = model_cls(st.v)
+        why = "; ".join(st.bad.values()) or slave.model.check()
+        if why:
+            st.messages.append((Fmi2Status.error, f"initialization failed: {why}"))
+            slave.model = None
+        else:
+            slave.x, out = start(slave.model, st.v)
+            st.v.update(out)
+            st.initialized = True
+    except Exception as e:  # noqa: BLE001 - never raise into the master
+        st.messages.append((Fmi2Status.error, f"initialization failed: {e}"))
+        slave.model = None
+    flush(slave, st)
+
+
+def step(slave, current_time, step_size, advance) -> bool:
+    """doStep of a companion slave: reject (step_rejection) or ``advance(model, state, v, dt)
+    -> (state, outputs)``; False (fmi2Discard) with a logged message on any problem, the state
+    kept."""
+    st = slave.store
+    why = step_rejection(st, slave.model, slave.x["t"] if slave.model is not None else None,
+                         current_time, step_size)
+    if why:
+        st.messages.append((Fmi2Status.error, f"doStep rejected: {why}"))
+        flush(slave, st)
+        return False
+    try:
+        slave.x, out = advance(slave.model, slave.x, st.v, step_size)
+        st.v.update(out)
+        return True
+    except Exception as e:  # noqa: BLE001
+        st.messages.append((Fmi2Status.error, f"doStep failed: {e}"))
+        flush(slave, st)
+        return False
+
+
 # Methods shared by the companion slaves (assigned in their class bodies, so each class keeps
 # the plain ``class X(Fmi2Slave):`` form that pythonfmu's runtime looks for).
 def get_fmu_state(slave):

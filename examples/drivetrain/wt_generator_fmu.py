@@ -288,39 +288,21 @@ class WtGenerator(Fmi2Slave):
         except Exception:  # noqa: BLE001
             pass
 
+    @staticmethod
+    def _start(model, v):
+        x = model.initial_state(v["sun.w"])
+        return x, model.outputs(x, v["sun.w"])
+
+    @staticmethod
+    def _advance(model, x, v, dt):
+        x = model.advance(x, v["sun.w"], dt)
+        return x, model.outputs(x, v["sun.w"])
+
     def exit_initialization_mode(self):
-        st = self.store
-        try:
-            self.model = GeneratorModel(st.v)
-            why = "; ".join(st.bad.values()) or self.model.check()
-            if why:
-                st.messages.append((S.Fmi2Status.error, f"initialization failed: {why}"))
-                self.model = None
-            else:
-                self.x = self.model.initial_state(st.v["sun.w"])
-                st.v.update(self.model.outputs(self.x, st.v["sun.w"]))
-                st.initialized = True
-        except Exception as e:  # noqa: BLE001 - never raise into the master
-            st.messages.append((S.Fmi2Status.error, f"initialization failed: {e}"))
-            self.model = None
-        S.flush(self, st)
+        S.initialize(self, GeneratorModel, self._start)
 
     def do_step(self, current_time, step_size):
-        st = self.store
-        why = S.step_rejection(st, self.model, self.x["t"] if self.model is not None else None,
-                               current_time, step_size)
-        if why:
-            st.messages.append((S.Fmi2Status.error, f"doStep rejected: {why}"))
-            S.flush(self, st)
-            return False
-        try:
-            self.x = self.model.advance(self.x, st.v["sun.w"], step_size)
-            st.v.update(self.model.outputs(self.x, st.v["sun.w"]))
-            return True
-        except Exception as e:  # noqa: BLE001
-            st.messages.append((S.Fmi2Status.error, f"doStep failed: {e}"))
-            S.flush(self, st)
-            return False
+        return S.step(self, current_time, step_size, self._advance)
 
     _get_fmu_state = S.get_fmu_state
     _set_fmu_state = S.set_fmu_state

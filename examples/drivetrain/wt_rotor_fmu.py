@@ -284,42 +284,22 @@ class WtRotor(Fmi2Slave):
         except Exception:  # noqa: BLE001 - start values only; errors are reported at init
             pass
 
+    @staticmethod
+    def _start(model, v):
+        x = model.initial_state()
+        return x, {**model.calculated(), **model.outputs(x, v["shaft.tau"])}
+
+    @staticmethod
+    def _advance(model, x, v, dt):
+        model.v = v  # tunable parameters may have changed
+        x = model.advance(x, v["shaft.tau"], v["pitch.feather"], dt)
+        return x, model.outputs(x, v["shaft.tau"])
+
     def exit_initialization_mode(self):
-        st = self.store
-        try:
-            self.model = RotorModel(st.v)
-            why = "; ".join(st.bad.values()) or self.model.check()
-            if why:
-                st.messages.append((S.Fmi2Status.error, f"initialization failed: {why}"))
-                self.model = None
-            else:
-                self.x = self.model.initial_state()
-                st.v.update(self.model.calculated())
-                st.v.update(self.model.outputs(self.x, st.v["shaft.tau"]))
-                st.initialized = True
-        except Exception as e:  # noqa: BLE001 - never raise into the master
-            st.messages.append((S.Fmi2Status.error, f"initialization failed: {e}"))
-            self.model = None
-        S.flush(self, st)
+        S.initialize(self, RotorModel, self._start)
 
     def do_step(self, current_time, step_size):
-        st = self.store
-        why = S.step_rejection(st, self.model, self.x["t"] if self.model is not None else None,
-                               current_time, step_size)
-        if why:
-            st.messages.append((S.Fmi2Status.error, f"doStep rejected: {why}"))
-            S.flush(self, st)
-            return False
-        try:
-            self.model.v = st.v  # tunable parameters may have changed
-            self.x = self.model.advance(self.x, st.v["shaft.tau"], st.v["pitch.feather"],
-                                        step_size)
-            st.v.update(self.model.outputs(self.x, st.v["shaft.tau"]))
-            return True
-        except Exception as e:  # noqa: BLE001
-            st.messages.append((S.Fmi2Status.error, f"doStep failed: {e}"))
-            S.flush(self, st)
-            return False
+        return S.step(self, current_time, step_size, self._advance)
 
     _get_fmu_state = S.get_fmu_state
     _set_fmu_state = S.set_fmu_state
