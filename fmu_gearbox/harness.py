@@ -26,6 +26,7 @@ import pandas as pd
 
 from .errors import ConfigError
 from .scenario import INPUTS, INPUT_UNIT, REPO, Scenario, load_scenario, stage_constants
+from .summary import jsonable
 
 DEFAULT_CONFIG = REPO / "configs" / "wt_2p2MW_stage1.toml"
 DIST = REPO / "dist"
@@ -285,20 +286,6 @@ def summarize_run(r: RunResult) -> dict:
                      min_cycles=s.summary.get("steady_min_cycles", 3.0))
 
 
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        return float(o) if math.isfinite(o) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, Path):
-        return str(o)
-    return o
-
-
 def write_results(r: RunResult, outdir: Path, plots: bool = True) -> dict:
     """Write tables, units, summary (JSON, Markdown) and plots to ``outdir``; returns the
     summary dict."""
@@ -320,7 +307,7 @@ def write_results(r: RunResult, outdir: Path, plots: bool = True) -> dict:
     r.inputs.to_csv(outdir / "inputs.csv", float_format="%.9g")
     summary = summarize_run(r)
     info = r.info()
-    doc = _jsonable({"run": info, "summary": summary, "units": {
+    doc = jsonable({"run": info, "summary": summary, "units": {
         "force": "N", "torque": "N.m", "speed": "rad/s", "time": "s", "power": "W"}})
     (outdir / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
     if summary:

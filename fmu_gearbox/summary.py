@@ -11,6 +11,8 @@ episodes only.
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -280,3 +282,19 @@ def to_markdown(run_info: dict, s: dict) -> str:
     else:
         L += ["", "No steady window (inputs never constant for long enough)."]
     return "\n".join(L) + "\n"
+
+
+def jsonable(o: Any) -> Any:
+    """o with numpy scalars as Python numbers, non-finite floats as None (JSON null), paths as
+    strings, tuples as lists and dict keys as strings, for json.dumps."""
+    if isinstance(o, dict):
+        return {str(k): jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [jsonable(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, (np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    return o

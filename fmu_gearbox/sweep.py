@@ -38,6 +38,7 @@ import pandas as pd
 
 from .errors import ConfigError
 from .scenario import REPO, resolve_path, unit_factor
+from .summary import jsonable
 
 KINDS = ("scenario", "modal")
 MODES = ("grid", "list")
@@ -815,22 +816,8 @@ def _store(outdir: Path, rec: dict, case: Case) -> None:
         os.replace(tmp, d / f"{case.id}.timeseries.parquet")
     doc = dict(rec, columns=case.columns, settings=case.settings, finished=time.time())
     tmp = d / f".{case.id}.{os.getpid()}.json"
-    tmp.write_text(json.dumps(_jsonable(doc), indent=1) + "\n")
+    tmp.write_text(json.dumps(jsonable(doc), indent=1) + "\n")
     os.replace(tmp, d / f"{case.id}.json")
-
-
-def _jsonable(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        return float(o) if math.isfinite(o) else None
-    if isinstance(o, (np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    return o
 
 
 def load_record(outdir: Path, case: Case, need_timeseries: bool = False) -> dict | None:
@@ -978,7 +965,7 @@ def run_sweep(sw: Sweep, outdir: Path, *, workers: int = 2, scheduler: str | Non
             "workers": workers if scheduler is None and client is None else None,
             "scheduler": scheduler, "base": {k: _rel(p) for k, p in base_files(sw).items()},
             "base_sha256": digest}
-    (outdir / "sweep.json").write_text(json.dumps(_jsonable(meta), indent=1) + "\n")
+    (outdir / "sweep.json").write_text(json.dumps(jsonable(meta), indent=1) + "\n")
     log(f"{sw.name}: {n_ok}/{len(cases)} ok, {len(cases) - n_ok} failed, {len(todo)} run in "
         f"{wall:.1f} s -> {outdir}/")
     return df
