@@ -47,18 +47,9 @@ def mesh_forces_time(df: pd.DataFrame, n_planets: int, path: Path, title: str = 
                      window=None) -> Path:
     """Sun-planet and ring-planet normal mesh forces per planet vs time [kN]."""
     d = _window(df, window)
-    fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for ax, m, lab in zip(axs, ("sp", "rp"), ("sun–planet", "ring–planet")):
-        for j in range(1, n_planets + 1):
-            ax.plot(d.index, d[f"mesh.{m}[{j}].F_n"] / kN, lw=0.8, label=f"planet {j}")
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_ylabel(f"{lab} F_n [kN]")
-        ax.grid(alpha=0.3)
-    axs[0].legend(loc="best", fontsize=8, ncol=n_planets)
-    axs[-1].set_xlabel("time [s]")
-    axs[0].set_title(title or "normal mesh force (negative = back flank)")
-    fig.tight_layout()
-    return _save(fig, path)
+    return _mesh_force_panels(d.index, d, n_planets, path, "time [s]",
+                              title or "normal mesh force (negative = back flank)",
+                              zero_line=True)
 
 
 def last_cycles(df: pd.DataFrame, z_ring: float, n: int = 5) -> tuple[float, float]:
@@ -75,15 +66,24 @@ def mesh_forces_angle(df: pd.DataFrame, n_planets: int, path: Path, title: str =
     """Normal mesh forces per planet vs carrier angle [deg] (``carrier.phi``)."""
     d = _window(df, window)
     phi = d["carrier.phi"].to_numpy() / DEG
+    return _mesh_force_panels(phi, d, n_planets, path, "carrier angle [deg]",
+                              title or "normal mesh force vs carrier angle", zero_line=False)
+
+
+def _mesh_force_panels(xs, d: pd.DataFrame, n_planets: int, path: Path, xlabel: str,
+                       title: str, zero_line: bool) -> Path:
+    """Sun-planet (top) and ring-planet (bottom) normal forces per planet [kN] over xs."""
     fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for ax, m, lab in zip(axs, ("sp", "rp"), ("sun–planet", "ring–planet")):
         for j in range(1, n_planets + 1):
-            ax.plot(phi, d[f"mesh.{m}[{j}].F_n"] / kN, lw=0.8, label=f"planet {j}")
+            ax.plot(xs, d[f"mesh.{m}[{j}].F_n"] / kN, lw=0.8, label=f"planet {j}")
+        if zero_line:
+            ax.axhline(0.0, color="k", lw=0.5)
         ax.set_ylabel(f"{lab} F_n [kN]")
         ax.grid(alpha=0.3)
     axs[0].legend(loc="best", fontsize=8, ncol=n_planets)
-    axs[-1].set_xlabel("carrier angle [deg]")
-    axs[0].set_title(title or "normal mesh force vs carrier angle")
+    axs[-1].set_xlabel(xlabel)
+    axs[0].set_title(title)
     fig.tight_layout()
     return _save(fig, path)
 

@@ -45,6 +45,17 @@ def _failed_note(ax, df: pd.DataFrame, x: str) -> None:
                 transform=ax.transAxes, fontsize=7, color="C3")
 
 
+def _finish(fig, ax, df: pd.DataFrame, x: str, sw, out: Path) -> Path:
+    """Note the failed cases on ax, title the figure with the sweep, write out/<name>.png."""
+    _failed_note(ax, df, x)
+    fig.suptitle(sw.description, fontsize=9)
+    fig.tight_layout()
+    p = out / f"{sw.name}.png"
+    fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return p
+
+
 # ----------------------------------------------------------------------------------------------
 # seed 004 eq. 5
 
@@ -134,12 +145,7 @@ def modal_vs_stiffness(sw, df: pd.DataFrame, out: Path) -> list[Path]:
     a.plot([], [], "k-", label="in-plane dominated (> 50 % kinetic energy)")
     a.plot([], [], "k--", label="out-of-plane (axial / tilting)")
     a.legend(fontsize=8, loc="upper left")
-    _failed_note(a, df, x)
-    fig.suptitle(sw.description, fontsize=9)
-    fig.tight_layout()
-    p = out / f"{sw.name}.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    p = _finish(fig, a, df, x, sw, out)
     return [p, out / "dimensionless_slope.csv"]
 
 
@@ -178,12 +184,7 @@ def load_sharing(sw, df: pd.DataFrame, out: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
         ax.set_xlabel(f"{x} [{sw.units.get(x, '')}]")
         ax.legend(fontsize=7)
-    _failed_note(axes[0], df, x)
-    fig.suptitle(sw.description, fontsize=9)
-    fig.tight_layout()
-    p = out / f"{sw.name}.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    p = _finish(fig, axes[0], df, x, sw, out)
     return [p]
 
 
@@ -274,12 +275,7 @@ def speed_response(sw, df: pd.DataFrame, out: Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
         ax.set_xlim(0, xmax * 1.02)
-    _failed_note(a, df, x)
-    fig.suptitle(sw.description, fontsize=9)
-    fig.tight_layout()
-    p = out / f"{sw.name}.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    p = _finish(fig, a, df, x, sw, out)
     pd.DataFrame({"frequency_hz": freq, "family": fam}).to_csv(out / "modes.csv", index=False)
     return [p, out / "modes.csv"]
 
