@@ -49,8 +49,9 @@ def _woodbury(n, y, z, W, Q, S, act, out):
     A = np.empty((3 * F, 3 * F))
     b = np.empty(3 * F)
     idx = np.empty(F, np.int64)
+    d = np.empty(3 * F)
     for i in range(n):
-        K.woodbury_sym(y, z, W, Q, S, act, out, L, A, b, idx)
+        K.woodbury_inv(y, z, W, Q, S, act, out, L, A, b, idx, d)
 
 
 @njit
@@ -140,7 +141,7 @@ def main() -> None:
     rows = [("whole internal step (in the solver)", step),
             ("  cell geometry and stiffness, drive flanks (once per step)", t_cells),
             ("  contact forces and tangent (once per Newton pass)", t_contact),
-            ("  Woodbury solve, capacitance system 3 x loaded flanks", t_wood),
+            ("  Woodbury solve (S^-1 + Q form), 3 x loaded flanks", t_wood),
             ("  dense J0^-1 r (once per pass)", t_mv),
             ("  sparse M a + K x + C v (first pass)", t_csr),
             ("whole 1 ms communication step (10 internal steps + outputs)", call),

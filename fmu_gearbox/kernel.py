@@ -27,9 +27,16 @@ from numba import njit
 
 CACHE = True
 DAMP_FADE = 1e-6  # m
+# Compile options of every kernel function. error_model="numpy": a division by zero gives
+# inf/nan, which the step's finiteness check catches (and the call restores its state),
+# instead of raising out of compiled code; it also drops the zero test of every division.
+# fastmath without nnan/ninf: reassociated sums (vectorised loops), fused multiply-adds,
+# reciprocals and no signed zeros change results at rounding level only, and non-finite values
+# are still detected. Both together: 10 % of a step (benchmarks/breakdown.py).
+JIT = dict(cache=CACHE, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "nsz"})
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _cell_force(k, d, dd, eta):
     """(force, d force/d delta, d force/d delta') of a cell with approach d; zeros for an
     open cell (d <= 0 or no compressive force). Written with selects, not branches, so that
@@ -43,7 +50,7 @@ def _cell_force(k, d, dd, eta):
     return (f if on else 0.0), (dfd if on else 0.0), (c * r if on else 0.0)
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _table_pos(s, s0, inv_ds, n):
     """(i, c): s lies a fraction c from node i to node i + 1 of a table with n nodes
     s0 + i / inv_ds; clamped to the ends (held values beyond them)."""
@@ -52,14 +59,14 @@ def _table_pos(s, s0, inv_ds, n):
     return i, u - i
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _interp(tab, f, s0, inv_ds, s):
     """tab[f] (nodes s0 + i / inv_ds) linearly interpolated at s, held beyond the ends."""
     i, c = _table_pos(s, s0, inv_ds, tab.shape[1])
     return tab[f, i] + c * (tab[f, i + 1] - tab[f, i])
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def flank_cells(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varying, k_const,
                 tab_s0, tab_ds, tab_k, tab_e, p_bt, advance, out_s, out_z, out_k, out_e):
     """Positions, stiffnesses and deviations of all cells at carrier angle phi; outputs of
@@ -75,7 +82,7 @@ def flank_cells(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varyi
                        out_z, out_k, out_e)
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def flank_cells_masked(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, time_varying,
                        k_const, tab_s0, tab_ds, tab_k, tab_e, p_bt, advance, skip, out_s,
                        out_z, out_k, out_e):
@@ -136,7 +143,7 @@ def flank_cells_masked(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, tim
                 s += p_bt
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def flank_kinematics(x, fl_dofs, fl_G, out_g):
     """g_f = G_f^T q for every flank: (F, 3) deflection coefficients."""
     F = fl_dofs.shape[0]
@@ -148,7 +155,7 @@ def flank_kinematics(x, fl_dofs, fl_G, out_g):
             out_g[f, c] = acc
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def back_flanks_out_of_reach(g, back, reach, gap, out):
     """out[f] = back flank f cannot touch: its largest possible approach (g0 + |g1| s_max +
     |g2| z_max) is 10 um short of the backlash. Such flanks get no cells."""
@@ -157,7 +164,7 @@ def back_flanks_out_of_reach(g, back, reach, gap, out):
                               abs(g[f, 2]) * reach[f, 1] - gap[f] < -1e-5)
 
 
-@njit(cache=CACHE, fastmath={"reassoc", "contract"})
+@njit(**JIT)
 def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S, out_active,
                    tangent):
     """Flank force moments (sum f, sum f s, sum f z) and tangent S = sum w b b^T.
@@ -166,7 +173,7 @@ def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S,
     beta h^2, gamma h); without tangent, out_S is left alone. Flanks with skip[f] have no cells.
     Returns the number of loaded cells.
     The cell loop has no branches (open cells and empty slots contribute zeros), so it
-    vectorises; the sums are reassociated, which changes results only at rounding level.
+    vectorises (reassociated sums, see JIT).
     """
     F = cs.shape[0]
     npair = cs.shape[1]
@@ -234,7 +241,7 @@ def contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, out_fm, out_S,
     return total
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def scatter_flank_forces(fm, fl_dofs, fl_G, out):
     """out += sum_f G_f fm_f (generalized mesh forces)."""
     F = fl_dofs.shape[0]
@@ -246,7 +253,7 @@ def scatter_flank_forces(fm, fl_dofs, fl_G, out):
                 fl_G[f, i, 2] * fm[f, 2]
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def rotating_frame_forces(x, v, omega, domega, phi, b_off, b_m, b_jd, b_jp, b_k, b_rad,
                           b_cxy, b_ctilt, b_rot_c, b_rot_s, gravity, out):
     """out += rotating-frame and body forces, written as internal forces (left-hand side).
@@ -291,7 +298,7 @@ def rotating_frame_forces(x, v, omega, domega, phi, b_off, b_m, b_jd, b_jp, b_k,
         out[o + 2] -= m * gcz
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def internal_forces(x, v, K, C, fl_dofs, fl_G, cs, cz, ck, ce, gap, eta, wk, wc,
                     ic, b_off, b_m, b_jd, b_jp, b_k, b_rad, b_cxy, b_ctilt, b_rot_c, b_rot_s,
                     gravity, acc_c, g, gd, fm, S, active, out):
@@ -312,7 +319,7 @@ def internal_forces(x, v, K, C, fl_dofs, fl_G, cs, cz, ck, ce, gap, eta, wk, wc,
     return nact
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _lu_solve(A, b, m, piv):
     """Solve A x = b in place (x -> b) for the leading m x m block, partial pivoting."""
     for k in range(m):
@@ -346,7 +353,7 @@ def _lu_solve(A, b, m, piv):
         b[k] = acc / A[k, k]
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def woodbury_core(y, z, W, Q, S, active, out, ws_A, ws_b, ws_idx, ws_piv):
     """out = y - W_A (I + S_A Q_AA)^{-1} S_A z_A  (Woodbury, active flanks only).
 
@@ -383,7 +390,7 @@ def woodbury_core(y, z, W, Q, S, active, out, ws_A, ws_b, ws_idx, ws_piv):
     _subtract_low_rank(y, W, ws_idx, na, ws_b, out)
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _subtract_low_rank(y, W, idx, na, u, out):
     """out = y - sum over loaded flanks a of W[:, 3 idx[a] : +3] u[3 a : +3]."""
     for i in range(y.shape[0]):
@@ -395,7 +402,7 @@ def _subtract_low_rank(y, W, idx, na, u, out):
         out[i] = acc
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _csr_matvec(indptr, indices, data, x, out, scale, accumulate):
     """out (+)= scale * A x for A in CSR form."""
     n = indptr.shape[0] - 1
@@ -409,7 +416,7 @@ def _csr_matvec(indptr, indices, data, x, out, scale, accumulate):
             out[i] = scale * acc
 
 
-@njit(cache=CACHE, fastmath={"reassoc", "contract"})
+@njit(**JIT)
 def _matvec(A, x, out):
     """out = A x (dense). Reassociation lets LLVM vectorise the row sums; no NaN/Inf
     assumptions are made, so non-finite states are still detected."""
@@ -422,7 +429,7 @@ def _matvec(A, x, out):
         out[i] = acc
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _gather_active(y, fl_dofs, fl_G, active, out):
     """out[3f:3f+3] = G_f^T y on loaded flanks (= U^T y; U is sparse, 12 rows per flank)."""
     F = fl_dofs.shape[0]
@@ -436,7 +443,7 @@ def _gather_active(y, fl_dofs, fl_G, active, out):
             out[3 * f + c] = acc
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _chol3(S, L):
     """L L^T = S for a symmetric positive semi-definite 3 x 3 S (a pivot that rounding leaves
     at or below 1e-12 of its diagonal gets a zero column). False if S is indefinite."""
@@ -461,8 +468,105 @@ def _chol3(S, L):
     return True
 
 
-@njit(cache=CACHE, fastmath={"reassoc", "contract"})
-def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
+@njit(**JIT)
+def _cholesky_solve(A, b, m, inv_d):
+    """Solve A x = b (x -> b) for the leading m x m block of a symmetric positive definite A,
+    given by its lower triangle, which is overwritten by the Cholesky factor (its diagonal by
+    1 / diagonal in inv_d: one division per column instead of one per element)."""
+    for j in range(m):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        inv = 1.0 / np.sqrt(d)
+        inv_d[j] = inv
+        for i in range(j + 1, m):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= A[i, k] * A[j, k]
+            A[i, j] = acc * inv
+    for i in range(m):
+        acc = b[i]
+        for k in range(i):
+            acc -= A[i, k] * b[k]
+        b[i] = acc * inv_d[i]
+    for i in range(m - 1, -1, -1):
+        acc = b[i]
+        for k in range(i + 1, m):
+            acc -= A[k, i] * b[k]
+        b[i] = acc * inv_d[i]
+
+
+@njit(**JIT)
+def _inv3_spd(S, out):
+    """out = S^{-1} for a symmetric 3 x 3 S (cofactors). False (out undefined) unless S is
+    positive definite and well conditioned: det S > 1e-6 S00 S11 S22 (Hadamard: det <= the
+    product of the diagonal, with equality for a diagonal S)."""
+    a = S[0, 0]
+    b = S[0, 1]
+    c = S[0, 2]
+    d = S[1, 1]
+    e = S[1, 2]
+    f = S[2, 2]
+    c00 = d * f - e * e
+    c01 = c * e - b * f
+    c02 = b * e - c * d
+    det = a * c00 + b * c01 + c * c02
+    if not (a > 0.0 and d > 0.0 and f > 0.0 and det > 1e-6 * (a * d * f)):
+        return False
+    inv = 1.0 / det
+    out[0, 0] = c00 * inv
+    out[0, 1] = c01 * inv
+    out[0, 2] = c02 * inv
+    out[1, 1] = (a * f - c * c) * inv
+    out[1, 2] = (b * c - a * e) * inv
+    out[2, 2] = (a * d - b * b) * inv
+    out[1, 0] = out[0, 1]
+    out[2, 0] = out[0, 2]
+    out[2, 1] = out[1, 2]
+    return True
+
+
+@njit(**JIT)
+def woodbury_inv(y, z, W, Q, S, active, out, ws_Si, ws_A, ws_b, ws_idx, ws_d):
+    """As woodbury_core, in the form for positive definite flank tangents (the usual case: a
+    loaded helical flank has cells spread along and across its contact lines):
+    out = y - W_A (S_A^{-1} + Q_AA)^{-1} z_A. The capacitance matrix is Q_AA plus the inverse
+    tangents on its diagonal blocks, so it needs no block products (woodbury_sym: two 3 x 3
+    products per block); symmetric positive definite, solved by Cholesky. False (nothing
+    written) if a tangent is singular or ill conditioned (few loaded cells, spur teeth): then
+    use woodbury_sym."""
+    n = y.shape[0]
+    F = S.shape[0]
+    na = 0
+    for f in range(F):
+        if active[f] > 0:
+            if not _inv3_spd(S[f], ws_Si[na]):
+                return False
+            ws_idx[na] = f
+            na += 1
+    if na == 0:
+        for i in range(n):
+            out[i] = y[i]
+        return True
+    m = 3 * na
+    for a in range(na):
+        fa = ws_idx[a]
+        for b in range(a + 1):
+            fb = ws_idx[b]
+            for r in range(3):
+                for c in range(3):
+                    ws_A[3 * a + r, 3 * b + c] = Q[3 * fa + r, 3 * fb + c]
+        for r in range(3):
+            for c in range(3):
+                ws_A[3 * a + r, 3 * a + c] += ws_Si[a, r, c]
+            ws_b[3 * a + r] = z[3 * fa + r]
+    _cholesky_solve(ws_A, ws_b, m, ws_d)
+    _subtract_low_rank(y, W, ws_idx, na, ws_b, out)
+    return True
+
+
+@njit(**JIT)
+def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx, ws_d):
     """As woodbury_core, in the symmetric form for positive semi-definite flank tangents:
     with S_f = L_f L_f^T, out = y - W L (I + L^T Q L)^{-1} L^T z; the capacitance matrix is
     symmetric positive definite (eigenvalues >= 1), so a Cholesky factorisation of half the
@@ -510,28 +614,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
                 acc += La[k, r] * z[3 * fa + k]
             ws_b[3 * a + r] = acc
             ws_A[3 * a + r, 3 * a + r] += 1.0
-    # Cholesky of the lower triangle in place, then forward and back substitution
-    for j in range(m):
-        d = ws_A[j, j]
-        for k in range(j):
-            d -= ws_A[j, k] * ws_A[j, k]
-        d = np.sqrt(d)
-        ws_A[j, j] = d
-        for i in range(j + 1, m):
-            acc = ws_A[i, j]
-            for k in range(j):
-                acc -= ws_A[i, k] * ws_A[j, k]
-            ws_A[i, j] = acc / d
-    for i in range(m):
-        acc = ws_b[i]
-        for k in range(i):
-            acc -= ws_A[i, k] * ws_b[k]
-        ws_b[i] = acc / ws_A[i, i]
-    for i in range(m - 1, -1, -1):
-        acc = ws_b[i]
-        for k in range(i + 1, m):
-            acc -= ws_A[k, i] * ws_b[k]
-        ws_b[i] = acc / ws_A[i, i]
+    _cholesky_solve(ws_A, ws_b, m, ws_d)
     # u = L w per flank, out = y - W_A u
     u = np.empty(m)
     for a in range(na):
@@ -545,7 +628,7 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx):
     return True
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fext_c,
                   speed_vec, phi_f, w_f0, w_f1, torque_dofs, tau_f0, tau_f1,
                   fl_dofs, fl_G, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
@@ -591,6 +674,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
     ws_idx = np.empty(F, np.int64)
     ws_piv = np.empty(3 * F, np.int64)
     ws_L = np.empty((F, 3, 3))
+    ws_d = np.empty(3 * F)
     prev_active = np.empty(F, np.int64)
     wk = (1.0 + alpha) * beta * h * h
     wc = (1.0 + alpha) * gamma * h
@@ -708,8 +792,10 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                     fm_old[f, c] = fm[f, c]
                     for k in range(3):
                         S_old[f, c, k] = S[f, c, k]
-            if not woodbury_sym(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx):
-                woodbury_core(y, z, W, Q, S, active, da, ws_A, ws_b, ws_idx, ws_piv)
+            # the cheapest form the tangents allow (see the three docstrings)
+            if not woodbury_inv(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx, ws_d):
+                if not woodbury_sym(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx, ws_d):
+                    woodbury_core(y, z, W, Q, S, active, da, ws_A, ws_b, ws_idx, ws_piv)
             dmax = 0.0
             for i in range(n):
                 a[i] += da[i]
@@ -746,7 +832,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
     return 0
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
                  fl_hand_sign, cs, cz, ck, ce, gap, eta, tab_k, tab_s0, tab_ds, beta_b,
                  n_planets, out, diss):
@@ -827,7 +913,7 @@ def mesh_outputs(x, v, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl
         out[m, 7] = mx / (tot / nz) if tot > 0.0 else 0.0
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def body_outputs(x, v, phi_f, w_speed, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, i_phi,
                  i_sun, ring_thz, Bp, kb, cb, sup_off, sup_k, sup_c, out):
     """Flange, bearing and support outputs and the non-mesh dissipated power.
@@ -910,7 +996,7 @@ def body_outputs(x, v, phi_f, w_speed, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof,
     out[o] = diss
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def kgamma_update(phi, f_sp, buf, idx, last, window):
     """Record the planets' sun-mesh forces f_sp at carrier angle phi for the cycle-mean K_gamma.
 
@@ -941,7 +1027,7 @@ def kgamma_update(phi, f_sp, buf, idx, last, window):
     idx[2] = 1
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def kgamma_cycle_mean(buf, idx, last, window):
     """K_gamma from the sun-mesh forces averaged over the last mesh cycle (trapezoid in
     carrier angle); from the last forces until a full cycle has been seen."""
@@ -961,7 +1047,7 @@ def kgamma_cycle_mean(buf, idx, last, window):
     return _kgamma(mean)
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _kgamma(f):
     """max / mean of the planets' forces (0 without load)."""
     avg = 0.0
@@ -973,7 +1059,7 @@ def _kgamma(f):
     return mx / avg if avg > 0.0 else 0.0
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def assemble_outputs(mo, bo, diss, y):
     """Output vector (solver.output_names) from mesh outputs mo (2N, fields), body outputs bo
     and the mesh dissipation; kpi.K_gamma (cycle mean) is left at the instantaneous value."""
@@ -996,7 +1082,7 @@ def assemble_outputs(mo, bo, diss, y):
     y[k + 2] = bo[bo.shape[0] - 1] + diss
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z,
                fl_dz, fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e, p_bt,
                advance, fl_dofs, fl_G, fl_mesh, fl_back, fl_planet, fl_normal, fl_er, fl_et,
@@ -1071,24 +1157,24 @@ def pack(fields, values: dict, dtype):
     return np.concatenate(parts) if parts else np.zeros(0, dtype), lay
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _v1(b, row):
     """1-d view of field (offset, n0) = row[:2] of buffer b. The layout row, not a literal
     index, is passed: numba would compile one specialisation per literal (minutes in all)."""
     return b[row[0]:row[0] + row[1]]
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _v2(b, row):
     return b[row[0]:row[0] + row[1] * row[2]].reshape((row[1], row[2]))
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _v3(b, row):
     return b[row[0]:row[0] + row[1] * row[2] * row[3]].reshape((row[1], row[2], row[3]))
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _unpack_real(b, L):
     return (_v2(b, L[0]), _v2(b, L[1]), _v1(b, L[2]), _v1(b, L[3]), _v1(b, L[4]), _v1(b, L[5]),
             _v1(b, L[6]), _v1(b, L[7]), _v2(b, L[8]), _v3(b, L[9]), _v1(b, L[10]), _v1(b, L[11]),
@@ -1102,7 +1188,7 @@ def _unpack_real(b, L):
             _v2(b, L[47]), _v2(b, L[48]), _v1(b, L[49]))
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _unpack_int(b, L):
     return (_v1(b, L[0]), _v1(b, L[1]), _v1(b, L[2]), _v1(b, L[3]), _v1(b, L[4]), _v1(b, L[5]),
             _v1(b, L[6]), _v2(b, L[7]), _v1(b, L[8]), _v1(b, L[9]), _v1(b, L[10]),
@@ -1110,7 +1196,7 @@ def _unpack_int(b, L):
             _v1(b, L[16]), _v1(b, L[17]), _v1(b, L[18]), _v1(b, L[19]))
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def _copy(src, dst):
     """dst[:] = src for equal lengths (a loop: slice assignment compiles a shape-error path
     that cost seconds of compile time)."""
@@ -1118,7 +1204,7 @@ def _copy(src, dst):
         dst[i] = src[i]
 
 
-@njit(cache=CACHE)
+@njit(**JIT)
 def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, rl, ib, il,
                     cs, cz, ck, ce, stats, kg_buf, kg_idx, kg_last, record, y):
     """n_steps implicit steps (newmark_steps) with inputs u = [w_c, tau_c, w_s, tau_s] ramped
