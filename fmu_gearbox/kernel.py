@@ -967,11 +967,12 @@ def body_outputs(x, v, phi_f, w_speed, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof,
         o += 5
     c = np.cos(phi)
     s = np.sin(phi)
+    du = np.empty(6)
+    f = np.empty(6)
     # order of the outputs: sun, carrier, ring (supports stored sun, ring, carrier)
     for bi in (0, 2, 1):
         b0 = sup_off[bi]
         u = x[b0:b0 + 6]
-        du = np.empty(6)
         for r in range(6):
             du[r] = v[b0 + r]
         du[0] -= om * u[1]
@@ -980,7 +981,6 @@ def body_outputs(x, v, phi_f, w_speed, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof,
         du[4] += om * u[3]
         if bi == 2:
             du[5] = 0.0  # the carrier's rotation is the rigid coordinate
-        f = np.empty(6)
         for r in range(6):
             f[r] = -(sup_k[bi, r] * u[r] + sup_c[bi, r] * du[r])
             diss += sup_c[bi, r] * du[r] * du[r]
