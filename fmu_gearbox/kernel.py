@@ -676,6 +676,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
     ws_L = np.empty((F, 3, 3))
     ws_d = np.empty(3 * F)
     prev_active = np.empty(F, np.int64)
+    inv_scale = 1.0 / dof_scale  # the convergence tests multiply: no divisions per step
     wk = (1.0 + alpha) * beta * h * h
     wc = (1.0 + alpha) * gamma * h
     bh2 = beta * h * h
@@ -776,7 +777,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                 if same:
                     est = 0.0
                     for i in range(n):
-                        e = abs(bh2 * y[i]) / dof_scale[i]
+                        e = abs(bh2 * y[i]) * inv_scale[i]
                         if e > est:
                             est = e
                     if est < tol:
@@ -801,7 +802,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                 a[i] += da[i]
                 x[i] += bh2 * da[i]
                 v[i] += gh * da[i]
-                e = abs(bh2 * da[i]) / dof_scale[i]
+                e = abs(bh2 * da[i]) * inv_scale[i]
                 if e > dmax:
                     dmax = e
             it += 1
