@@ -15,8 +15,9 @@ For the 2.2 MW reference stage at the default internal step:
 * the floor of the FMU overhead: the same master loop on an empty pythonfmu slave;
 * a row for the rated case at a non-default step (--also-h, default 2e-4 s) for comparison;
 * the issue's targets against these numbers.
-Medians over --repeat runs (direct, FMU and empty-FMU runs interleaved); all ratios from the
-same run; the machine is described. Where the time of a step goes: benchmarks/breakdown.py.
+Medians over --repeat runs (direct, FMU and empty-FMU runs interleaved; cases shorter than 2 s
+get proportionally more direct/FMU pairs); the FMU overhead is the median over back-to-back
+pairs; all ratios from the same run; the machine is described. Where the time of a step goes: benchmarks/breakdown.py.
 """
 from __future__ import annotations
 
@@ -205,7 +206,8 @@ def instantiate_times(fmu, repeat):
 
 def ivp_comparison(quick: bool, repeat: int = 5):
     """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case; the wall
-    times of ours and of each method's matched tolerance are medians of ``repeat`` runs."""
+    times are medians of ``repeat`` runs for each method's matched tolerance and of
+    5 x ``repeat`` runs for ours."""
     from scipy.integrate import solve_ivp
     from ivp import ModelODE, sample_force
     m = model_for(("speed", "torque"))
@@ -228,8 +230,10 @@ def ivp_comparison(quick: bool, repeat: int = 5):
 
     ref, _, _ = ours(m.config.solver.h / 32)
     mine, wall_mine, steps = ours(m.config.solver.h)
+    # ours takes ~10 ms here: 5 x as many repeats as the solve_ivp runs, or one slow phase of
+    # the machine moves the ratio by half
     wall_mine = statistics.median([wall_mine] + [ours(m.config.solver.h)[1]
-                                                 for _ in range(repeat - 1)])
+                                                 for _ in range(5 * repeat - 1)])
     err_mine = np.sqrt(np.mean((mine - ref) ** 2)) / f_st
     res = {"window_s": t_end, "reference": "ours at h/32", "ours": {
         "rms_error": err_mine, "wall_s": wall_mine, "steps": steps}}
@@ -284,21 +288,28 @@ def main() -> None:
         m = model_for(modes)
         h = h_set or m.config.solver.h
         d, f = [], []
-        for _ in range(a.repeat):  # interleaved, so that slow phases of the machine hit both
+        # short cases get more pairs, so that every case has >= ~2 s of simulated time per
+        # variant: the machine's speed drifts over fractions of a second
+        pairs = a.repeat * max(1, round(2.0 / dur))
+        for i in range(pairs):  # interleaved, so that slow phases of the machine hit both
             d.append(direct(m, dur, start, prof, h=h_set))
             f.append(through_fmu(fmu, modes, dur, start, prof, h=h_set))
-            floors.append(null_fmu_floor())
+            if i < a.repeat:
+                floors.append(null_fmu_floor())
         # memory flat in run length: peak traced memory of a run and of one twice as long
         mem = [direct(m, T, start, prof, trace=True, h=h_set)[2] for T in (dur / 2, dur)]
         wall_d = statistics.median(x[0] for x in d)
         wall_f = statistics.median(f)
+        # the overhead from each back-to-back pair, then the median: a drift between pairs
+        # cancels, where a ratio of the two medians would keep it
+        ovh = statistics.median(fw / dw[0] - 1 for fw, dw in zip(f, d))
         out["cases"].append({
             "case": name, "h": h, "default_h": h_set is None, "duration_s": dur,
             "comm_step_s": 1e-3, "direct_wall_s": wall_d, "direct_rtf": dur / wall_d,
             "steps_per_s": d[0][1] / wall_d, "us_per_step": wall_d / d[0][1] * 1e6,
             "peak_traced_MB": mem[1], "peak_traced_MB_half_length": mem[0],
-            "fmu_wall_s": wall_f, "fmu_rtf": dur / wall_f, "fmu_overhead": wall_f / wall_d - 1,
-            "fmu_overhead_us_per_comm_step": (wall_f - wall_d) / dur * 1e-3 * 1e6})
+            "pairs": pairs, "fmu_wall_s": wall_f, "fmu_rtf": dur / wall_f, "fmu_overhead": ovh,
+            "fmu_overhead_us_per_comm_step": ovh * wall_d / dur * 1e-3 * 1e6})
     out["null_fmu_us_per_comm_step"] = statistics.median(floors) * 1e6
     tin, tfresh = instantiate_times(fmu, a.repeat)
     out["instantiate_init_s"] = {"in_process": tin, "fresh_process_incl_imports": tfresh}
