@@ -350,6 +350,8 @@ def main() -> None:
     for t in targets:
         print(f"  {t['target']:<46} {t['goal']:>8}  measured {t['measured']:<14} "
               f"{'met' if t['met'] else 'NOT met'}")
+        if not t["met"] and t.get("why"):
+            print(f"    why: {t['why']}")
     print(f"wrote {a.output}")
 
 
@@ -364,13 +366,27 @@ def issue_targets(out: dict) -> list[dict]:
               for mt in ("Radau", "BDF", "LSODA") if iv[mt]["matched"]]
     best = min(ratios) if ratios else float("inf")
     fresh = out["instantiate_init_s"]["fresh_process_incl_imports"]
+    # the budget behind the real-time factor: at RTF 20 a 1 ms communication step may take
+    # 50 us, of which the FMU overhead (measured) is not available to the internal steps
+    slow = min(cs, key=lambda c: c["fmu_rtf"])
+    n_sub = round(slow["comm_step_s"] / slow["h"])
+    budget = (slow["comm_step_s"] / 20 * 1e6 - slow["fmu_overhead_us_per_comm_step"]) / n_sub
+    floor = out["null_fmu_us_per_comm_step"]
+    comm_us = slow["comm_step_s"] / slow["fmu_rtf"] * 1e6
     return [
         {"target": "real-time factor through the FMU", "goal": ">= 20",
-         "measured": f"{rtf:.1f}", "met": rtf >= 20},
+         "measured": f"{rtf:.1f}", "met": rtf >= 20,
+         "why": f"RTF 20 leaves {budget:.1f} us per internal step incl. the per-call costs "
+                f"({n_sub} steps per 1 ms, after {slow['fmu_overhead_us_per_comm_step']:.1f} us "
+                f"of FMU overhead); measured {slow['us_per_step']:.1f} us"},
         {"target": "faster than the best solve_ivp method", "goal": ">= 20x",
-         "measured": f"{best:.0f}x", "met": best >= 20},
+         "measured": f"{best:.0f}x", "met": best >= 20,
+         "why": f"we would have to be {20 / best:.2f}x faster at equal accuracy"},
         {"target": "FMU overhead", "goal": "<= 10 %", "measured": f"{ovh * 100:.0f} %",
-         "met": ovh <= 0.10},
+         "met": ovh <= 0.10,
+         "why": f"an empty pythonfmu slave alone costs {floor:.1f} us per communication step, "
+                f"{floor / comm_us * 100:.0f} % of ours; at RTF 20 it would be "
+                f"{floor / 50 * 100:.0f} %"},
         {"target": "memory flat in run length (peak T / T/2)", "goal": "~1",
          "measured": f"{mem:.2f}", "met": mem <= 1.2},
         {"target": "instantiate + initialize, fresh process", "goal": "<= 1 s",
