@@ -146,8 +146,17 @@ def flank_cells_masked(phi, s0, sigma, s_lo, s_hi, kappa, z, dz, len_factor, tim
 @njit(**JIT)
 def flank_kinematics(x, fl_dofs, fl_G, out_g):
     """g_f = G_f^T q for every flank: (F, 3) deflection coefficients."""
+    flank_kinematics_masked(x, fl_dofs, fl_G, np.zeros(fl_dofs.shape[0], np.bool_), out_g)
+
+
+@njit(**JIT)
+def flank_kinematics_masked(x, fl_dofs, fl_G, skip, out_g):
+    """flank_kinematics for the flanks with skip[f] False (the others are left alone): the
+    velocities and corrections of back flanks out of reach are never used."""
     F = fl_dofs.shape[0]
     for f in range(F):
+        if skip[f]:
+            continue
         for c in range(3):
             acc = 0.0
             for i in range(12):
@@ -669,6 +678,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
     fm_old = np.empty((F, 3))
     S_old = np.empty((F, 3, 3))
     skip = np.zeros(F, np.bool_)
+    no_skip = np.zeros(F, np.bool_)
     ws_A = np.empty((3 * F, 3 * F))
     ws_b = np.empty(3 * F)
     ws_idx = np.empty(F, np.int64)
@@ -708,7 +718,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
         for i in range(n):
             x[i] = xn[i] + h * vn[i] + h * h * 0.5 * an[i]
             v[i] = vn[i] + h * an[i]
-        flank_kinematics(x, fl_dofs, fl_G, g)
+        flank_kinematics_masked(x, fl_dofs, fl_G, no_skip, g)
         back_flanks_out_of_reach(g, back, reach, gap, skip)
         flank_cells_masked(x[ic], fl_s0, fl_sigma, fl_slo, fl_shi, fl_kappa, fl_z, fl_dz,
                            fl_len, fl_tv, fl_kc, fl_tab_s0, fl_tab_ds, fl_tab_k, fl_tab_e,
@@ -720,7 +730,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                 # full residual at the predictor (sparse K, C, M)
                 _csr_matvec(Ki, Kj, Kv, x, fint, 1.0, False)
                 _csr_matvec(Ci, Cj, Cv, v, fint, 1.0, True)
-                flank_kinematics(v, fl_dofs, fl_G, gd)
+                flank_kinematics_masked(v, fl_dofs, fl_G, skip, gd)
                 contact_forces(g, gd, gap, eta, cs, cz, ck, ce, wk, wc, skip, fm, S, active, True)
                 scatter_flank_forces(fm, fl_dofs, fl_G, fint)
                 for i in range(n):
@@ -736,8 +746,10 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
             else:
                 # residual after an exact Newton step: U rho + r_rot (docstring); the flank
                 # kinematics are linear, so they follow the correction
-                flank_kinematics(da, fl_dofs, fl_G, gda)
+                flank_kinematics_masked(da, fl_dofs, fl_G, skip, gda)
                 for f in range(F):
+                    if skip[f]:
+                        continue
                     for c in range(3):
                         g[f, c] += bh2 * gda[f, c]
                         gd[f, c] += gh * gda[f, c]
@@ -747,8 +759,9 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                 for f in range(F):
                     for c in range(3):
                         acc = (1.0 + alpha) * (fm[f, c] - fm_old[f, c])
-                        for k in range(3):
-                            acc -= S_old[f, c, k] * gda[f, k]
+                        if not skip[f]:  # (skipped flanks: no gda, no forces, no tangent)
+                            for k in range(3):
+                                acc -= S_old[f, c, k] * gda[f, k]
                         rho[3 * f + c] = -acc
                 for i in range(n):
                     frot_new[i] = 0.0
