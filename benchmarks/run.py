@@ -10,7 +10,7 @@ For the 2.2 MW reference stage at the default internal step:
   read per step) -> FMU overhead = FMU wall / direct wall - 1, in the same run;
 * the same equations given to scipy.integrate.solve_ivp (Radau, BDF, LSODA, with Jacobian) on a
   3-mesh-cycle window, at the accuracy our default step reaches against a fine reference
-  (h/32): speed ratio = solve_ivp wall / ours;
+  (h/32): speed ratio = solve_ivp wall / ours, median over back-to-back pairs;
 * instantiate + initialize time of the FMU, in process and in a fresh process;
 * the floor of the FMU overhead: the same master loop on an empty pythonfmu slave;
 * a row for the rated case at a non-default step (--also-h, default 2e-4 s) for comparison;
@@ -205,9 +205,9 @@ def instantiate_times(fmu, repeat):
 
 
 def ivp_comparison(quick: bool, repeat: int = 5):
-    """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case; the wall
-    times are medians of ``repeat`` runs for each method's matched tolerance and of
-    5 x ``repeat`` runs for ours."""
+    """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case. For each
+    method's matched tolerance, ``repeat`` back-to-back pairs of one solve_ivp run and five of
+    ours (~10 ms each); the speed ratio is the median over the pairs (wall times: medians)."""
     from scipy.integrate import solve_ivp
     from ivp import ModelODE, sample_force
     m = model_for(("speed", "torque"))
@@ -230,8 +230,6 @@ def ivp_comparison(quick: bool, repeat: int = 5):
 
     ref, _, _ = ours(m.config.solver.h / 32)
     mine, wall_mine, steps = ours(m.config.solver.h)
-    # ours takes ~10 ms here: 5 x as many repeats as the solve_ivp runs, or one slow phase of
-    # the machine moves the ratio by half
     wall_mine = statistics.median([wall_mine] + [ours(m.config.solver.h)[1]
                                                  for _ in range(5 * repeat - 1)])
     err_mine = np.sqrt(np.mean((mine - ref) ** 2)) / f_st
@@ -261,8 +259,16 @@ def ivp_comparison(quick: bool, repeat: int = 5):
             rows.append({"rtol": rtol, "ok": True, "wall_s": wall, "rms_error": err,
                          "nfev": ode.nfev})
             if err <= err_mine:
-                rows[-1]["wall_s"] = statistics.median(
-                    [wall] + [solve(method, rtol)[2] for _ in range(repeat - 1)])
+                # pairs of (this method, 5 runs of ours) back to back; the ratio per pair, then
+                # the median: a slow phase of the machine then hits both sides of a ratio
+                walls, ratios = [wall], []
+                for i in range(repeat):
+                    if i:
+                        walls.append(solve(method, rtol)[2])
+                    mine_i = statistics.median(ours(m.config.solver.h)[1] for _ in range(5))
+                    ratios.append(walls[-1] / mine_i)
+                rows[-1]["wall_s"] = statistics.median(walls)
+                rows[-1]["ratio_to_ours"] = statistics.median(ratios)
                 break
         matched = [r for r in rows if r.get("ok") and r["rms_error"] <= err_mine]
         res[method] = {"runs": rows, "matched": matched[0] if matched else None}
@@ -338,7 +344,7 @@ def main() -> None:
         mt = iv[meth]["matched"]
         if mt:
             print(f"  {meth:<6} rtol {mt['rtol']:.0e}: error {mt['rms_error']:.2e}, "
-                  f"{mt['wall_s']:.2f} s -> {mt['wall_s'] / iv['ours']['wall_s']:.0f}x slower")
+                  f"{mt['wall_s']:.2f} s -> {mt['ratio_to_ours']:.0f}x slower")
         else:
             last = iv[meth]["runs"][-1]
             print(f"  {meth:<6} did not reach our accuracy (best rtol {last['rtol']:.0e}: "
@@ -362,7 +368,7 @@ def issue_targets(out: dict) -> list[dict]:
     ovh = max(c["fmu_overhead"] for c in cs)
     mem = max(c["peak_traced_MB"] / max(c["peak_traced_MB_half_length"], 1e-9) for c in cs)
     iv = out["solve_ivp"]
-    ratios = [iv[mt]["matched"]["wall_s"] / iv["ours"]["wall_s"]
+    ratios = [iv[mt]["matched"]["ratio_to_ours"]
               for mt in ("Radau", "BDF", "LSODA") if iv[mt]["matched"]]
     best = min(ratios) if ratios else float("inf")
     fresh = out["instantiate_init_s"]["fresh_process_incl_imports"]
