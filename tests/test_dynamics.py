@@ -165,6 +165,31 @@ def test_convergence_against_h_over_8():
         assert pa == pytest.approx(pb, rel=1e-2)
 
 
+def test_dynamic_mesh_forces_converge_as_the_face_width_is_sliced_finer():
+    """SPEC §4: the face width is discretised into slices; refining it must converge. Rated
+    case (20 rpm, 1.05 MN m), 10 mesh cycles after 2 of settling, against 64 slices: each
+    halving of the slice width from 8 slices on cuts the RMS deviation of the sun-mesh,
+    ring-mesh and bearing forces by > 2x (measured 2.4-3.9x), the default 16 slices are within
+    0.2 % of the mean force (measured 0.08-0.13 %) and cycle means agree to 1e-4. A slice
+    weighted wrongly (say, by its index instead of its width) leaves a deviation that does
+    not shrink. (Below 8 slices the deviation is not yet in this regime.)"""
+    res = {}
+    for n in (8, 16, 32, 64):
+        m = model_from(modified(**{"mesh.slices": n}))
+        tm = 2 * pi / (m.kin.mesh_teeth * W20)
+        ts = -1.05e6 / m.kin.ratio
+        df = run(m, lambda t: FlangeInputs(carrier_w=W20, sun_tau=ts), 12 * tm, tm / 40)
+        res[n] = df[df.index.values >= 2 * tm - 1e-12]
+    ref = res[64]
+    for col in ("mesh.sp[1].F_n", "mesh.rp[1].F_n", "bearing.p[1].F_t"):
+        scale = np.abs(ref[col].values).mean()
+        err = {n: np.sqrt(np.mean((res[n][col].values - ref[col].values) ** 2)) / scale
+               for n in (8, 16, 32)}
+        assert err[8] > 2 * err[16] and err[16] > 2 * err[32], (col, err)
+        assert err[16] < 2e-3, (col, err)
+        assert res[16][col].mean() == pytest.approx(ref[col].mean(), rel=1e-4)
+
+
 def test_second_order_on_a_smooth_constant_stiffness_case():
     """Load step on a constant-stiffness set at rest: error ratio ~4 per halving of h."""
     raw = small_sun_inertia(**{"mesh.model": "constant", "mesh.k_sp": 5e9, "mesh.k_rp": 6e9,
