@@ -13,6 +13,7 @@ For the 2.2 MW reference stage at the default internal step:
   (h/32): speed ratio = solve_ivp wall / ours, median over back-to-back pairs;
 * instantiate + initialize time of the FMU, in process and in a fresh process;
 * the floor of the FMU overhead: the same master loop on an empty pythonfmu slave;
+* campaign throughput: the rated case through the FMU in one process per core at once;
 * a row for the rated case at a non-default step (--also-h, default 2e-4 s) for comparison;
 * the issue's targets against these numbers.
 Medians over --repeat runs (direct, FMU and empty-FMU runs interleaved; cases shorter than 2 s
@@ -141,6 +142,33 @@ def through_fmu(fmu, modes, duration, start, prof, dt=1e-3, h=None):
     f.terminate()
     f.freeInstance()
     return wall
+
+
+def campaign_worker(fmu: str, t_go: float, runs: int) -> None:
+    """One process of campaign_throughput: warm up, wait for the common start time t_go (epoch
+    seconds), run the rated 5 s case ``runs`` times through the FMU; prints simulated seconds
+    and the wall time of the runs' master loops."""
+    m_ratio = 1 + 89 / 19
+    name, dur, modes, start, prof = cases(m_ratio)[1]
+    through_fmu(fmu, modes, 0.02, start, prof)  # imports, compiled code loaded
+    time.sleep(max(0.0, t_go - time.time()))
+    wall = sum(through_fmu(fmu, modes, dur, start, prof) for _ in range(runs))
+    print(runs * dur, wall)
+
+
+def campaign_throughput(fmu: str, runs: int = 2) -> dict:
+    """Simulated seconds per wall second with one process per core running the rated case
+    through the FMU at the same time: the throughput of a load-case campaign, whose cases are
+    independent. Aggregate = sum of simulated time / the slowest process's wall time."""
+    n = os.cpu_count() or 1
+    t_go = time.time() + 8.0  # after every process has imported and loaded the kernel
+    procs = [subprocess.Popen([sys.executable, __file__, "--campaign-worker", fmu, repr(t_go),
+                               str(runs)], stdout=subprocess.PIPE, text=True) for _ in range(n)]
+    res = [tuple(map(float, p.communicate()[0].split()[-2:])) for p in procs]
+    sim = sum(r[0] for r in res)
+    wall = max(r[1] for r in res)
+    return {"processes": n, "per_process_rtf": [r[0] / r[1] for r in res],
+            "aggregate_rtf": sim / wall}
 
 
 def null_fmu_floor(n_steps=2000, dt=1e-3):
@@ -282,7 +310,13 @@ def main() -> None:
     ap.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results.json"))
     ap.add_argument("--also-h", type=float, nargs="*", default=[2e-4],
                     help="extra rows for the rated case at these internal steps (not defaults)")
+    ap.add_argument("--campaign-worker", nargs=3, metavar=("FMU", "T_GO", "RUNS"),
+                    help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.campaign_worker:
+        campaign_worker(a.campaign_worker[0], float(a.campaign_worker[1]),
+                        int(a.campaign_worker[2]))
+        return
     import build_fmu
     fmu = str(build_fmu.build(out=ROOT / "dist" / "PlanetaryGearbox.fmu"))
     out = {"machine": machine(), "cases": []}
@@ -320,6 +354,7 @@ def main() -> None:
     tin, tfresh = instantiate_times(fmu, a.repeat)
     out["instantiate_init_s"] = {"in_process": tin, "fresh_process_incl_imports": tfresh}
     out["solve_ivp"] = ivp_comparison(a.quick, a.repeat)
+    out["campaign"] = campaign_throughput(fmu)
 
     print(f"machine: {out['machine']['cpu']}, {out['machine']['cores']} cores, "
           f"numba {out['machine']['numba']}")
@@ -336,6 +371,10 @@ def main() -> None:
           f"through the same fmpy calls (the bridge's floor)")
     print(f"instantiate+initialize: {tin:.3f} s in process, {tfresh:.2f} s in a fresh process "
           f"(incl. Python imports)")
+    cp = out["campaign"]
+    print(f"campaign throughput, rated case through the FMU in {cp['processes']} processes at "
+          f"once: {cp['aggregate_rtf']:.1f} simulated s per wall s (per process "
+          + ", ".join(f"{r:.1f}" for r in cp["per_process_rtf"]) + ")")
     iv = out["solve_ivp"]
     print(f"solve_ivp on {iv['window_s'] * 1e3:.0f} ms (rated case), reference {iv['reference']}: "
           f"ours rms error {iv['ours']['rms_error']:.2e} of static force in "
