@@ -536,6 +536,23 @@ def _inv3_spd(S, out):
 
 
 @njit(**JIT)
+def _flank_factors(S, active, out, idx, inverse):
+    """For each loaded flank a (active > 0, in order): S^{-1} (inverse) or the Cholesky factor
+    L of S into out[a], the flank into idx[a]. Returns their number, or -1 if a tangent does
+    not admit that factor (inverse: not positive definite and well conditioned; Cholesky:
+    indefinite)."""
+    na = 0
+    for f in range(S.shape[0]):
+        if active[f] > 0:
+            ok = _inv3_spd(S[f], out[na]) if inverse else _chol3(S[f], out[na])
+            if not ok:
+                return -1
+            idx[na] = f
+            na += 1
+    return na
+
+
+@njit(**JIT)
 def woodbury_inv(y, z, W, Q, S, active, out, ws_Si, ws_A, ws_b, ws_idx, ws_d):
     """As woodbury_core, in the form for positive definite flank tangents (the usual case: a
     loaded helical flank has cells spread along and across its contact lines):
@@ -544,18 +561,11 @@ def woodbury_inv(y, z, W, Q, S, active, out, ws_Si, ws_A, ws_b, ws_idx, ws_d):
     products per block); symmetric positive definite, solved by Cholesky. False (nothing
     written) if a tangent is singular or ill conditioned (few loaded cells, spur teeth): then
     use woodbury_sym."""
-    n = y.shape[0]
-    F = S.shape[0]
-    na = 0
-    for f in range(F):
-        if active[f] > 0:
-            if not _inv3_spd(S[f], ws_Si[na]):
-                return False
-            ws_idx[na] = f
-            na += 1
+    na = _flank_factors(S, active, ws_Si, ws_idx, True)
+    if na < 0:
+        return False
     if na == 0:
-        for i in range(n):
-            out[i] = y[i]
+        _copy(y, out)
         return True
     m = 3 * na
     for a in range(na):
@@ -581,18 +591,11 @@ def woodbury_sym(y, z, W, Q, S, active, out, ws_L, ws_A, ws_b, ws_idx, ws_d):
     symmetric positive definite (eigenvalues >= 1), so a Cholesky factorisation of half the
     cost of a pivoted LU serves. False (nothing written) if a tangent is indefinite
     (damping fade-in of a fast-separating cell): then use woodbury_core."""
-    n = y.shape[0]
-    F = S.shape[0]
-    na = 0
-    for f in range(F):
-        if active[f] > 0:
-            if not _chol3(S[f], ws_L[na]):
-                return False
-            ws_idx[na] = f
-            na += 1
+    na = _flank_factors(S, active, ws_L, ws_idx, False)
+    if na < 0:
+        return False
     if na == 0:
-        for i in range(n):
-            out[i] = y[i]
+        _copy(y, out)
         return True
     m = 3 * na
     T = np.empty((3, 3))
