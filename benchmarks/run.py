@@ -18,7 +18,8 @@ For the 2.2 MW reference stage at the default internal step:
 * the issue's targets against these numbers.
 Medians over --repeat runs (direct, FMU and empty-FMU runs interleaved; cases shorter than 2 s
 get proportionally more direct/FMU pairs); the FMU overhead is the median over back-to-back
-pairs; all ratios from the same run; the machine is described. Where the time of a step goes: benchmarks/breakdown.py.
+pairs; all ratios from the same run; the machine is described. Where the time of a step goes:
+benchmarks/breakdown.py.
 """
 from __future__ import annotations
 
@@ -46,6 +47,7 @@ from fmu_gearbox.solver import FlangeInputs, Simulator  # noqa: E402
 from fmu_gearbox.units import rpm_to_rad_s  # noqa: E402
 
 W20 = rpm_to_rad_s(20.0)
+RATIO = 1 + 89 / 19  # carrier-to-sun speed ratio of the reference stage (z_r / z_s = 89 / 19)
 OUTS = ("mesh.sp[1].F_n", "mesh.sp[2].F_n", "mesh.sp[3].F_n", "mesh.rp[1].F_n",
         "mesh.rp[2].F_n", "mesh.rp[3].F_n", "bearing.p[1].F_r", "bearing.p[1].F_t",
         "carrier.tau", "sun.w")
@@ -80,9 +82,12 @@ def cases(ratio: float):
     ]
 
 
-def model_for(modes):
+def model_for(modes, slices=None):
+    """The reference stage with the flange modes (carrier, sun) and optionally mesh.slices."""
     raw = normalize_units(load_raw(ROOT / "configs" / "wt_2p2MW_stage1.toml"))
     raw["flanges"]["carrier"]["mode"], raw["flanges"]["sun"]["mode"] = modes
+    if slices is not None:
+        raw["mesh"]["slices"] = slices
     return build_model(parse_config(raw))
 
 
@@ -148,8 +153,7 @@ def campaign_worker(fmu: str, t_go: float, runs: int) -> None:
     """One process of campaign_throughput: warm up, wait for the common start time t_go (epoch
     seconds), run the rated 5 s case ``runs`` times through the FMU; prints simulated seconds
     and the wall time of the runs' master loops."""
-    m_ratio = 1 + 89 / 19
-    name, dur, modes, start, prof = cases(m_ratio)[1]
+    name, dur, modes, start, prof = cases(RATIO)[1]
     through_fmu(fmu, modes, 0.02, start, prof)  # imports, compiled code loaded
     time.sleep(max(0.0, t_go - time.time()))
     wall = sum(through_fmu(fmu, modes, dur, start, prof) for _ in range(runs))
@@ -235,7 +239,8 @@ def instantiate_times(fmu, repeat):
 def ivp_comparison(quick: bool, repeat: int = 5):
     """solve_ivp vs ours at matched accuracy on 3 mesh cycles of the rated case. For each
     method's matched tolerance, ``repeat`` back-to-back pairs of one solve_ivp run and five of
-    ours (~10 ms each); the speed ratio is the median over the pairs (wall times: medians)."""
+    ours (~10 ms each); the speed ratio is the median over the pairs (wall times: medians of
+    ``repeat`` runs)."""
     from scipy.integrate import solve_ivp
     from ivp import ModelODE, sample_force
     m = model_for(("speed", "torque"))
@@ -259,7 +264,7 @@ def ivp_comparison(quick: bool, repeat: int = 5):
     ref, _, _ = ours(m.config.solver.h / 32)
     mine, wall_mine, steps = ours(m.config.solver.h)
     wall_mine = statistics.median([wall_mine] + [ours(m.config.solver.h)[1]
-                                                 for _ in range(5 * repeat - 1)])
+                                                 for _ in range(repeat - 1)])
     err_mine = np.sqrt(np.mean((mine - ref) ** 2)) / f_st
     res = {"window_s": t_end, "reference": "ours at h/32", "ours": {
         "rms_error": err_mine, "wall_s": wall_mine, "steps": steps}}
@@ -320,8 +325,7 @@ def main() -> None:
     import build_fmu
     fmu = str(build_fmu.build(out=ROOT / "dist" / "PlanetaryGearbox.fmu"))
     out = {"machine": machine(), "cases": []}
-    ratio = 1 + 89 / 19
-    all_cases = cases(ratio)
+    all_cases = cases(RATIO)
     rows = [(c, None) for c in all_cases] + [(all_cases[1], h) for h in a.also_h]
     floors = []
     for (name, dur, modes, start, prof), h_set in rows:
@@ -415,7 +419,8 @@ def issue_targets(out: dict) -> list[dict]:
     # 50 us, of which the FMU overhead (measured) is not available to the internal steps
     slow = min(cs, key=lambda c: c["fmu_rtf"])
     n_sub = round(slow["comm_step_s"] / slow["h"])
-    budget = (slow["comm_step_s"] / 20 * 1e6 - slow["fmu_overhead_us_per_comm_step"]) / n_sub
+    at20_us = slow["comm_step_s"] / 20 * 1e6  # wall time of a communication step at RTF 20
+    budget = (at20_us - slow["fmu_overhead_us_per_comm_step"]) / n_sub
     floor = out["null_fmu_us_per_comm_step"]
     comm_us = slow["comm_step_s"] / slow["fmu_rtf"] * 1e6
     return [
@@ -431,7 +436,7 @@ def issue_targets(out: dict) -> list[dict]:
          "met": ovh <= 0.10,
          "why": f"an empty pythonfmu slave alone costs {floor:.1f} us per communication step, "
                 f"{floor / comm_us * 100:.0f} % of ours; at RTF 20 it would be "
-                f"{floor / 50 * 100:.0f} %"},
+                f"{floor / at20_us * 100:.0f} %"},
         {"target": "memory flat in run length (peak T / T/2)", "goal": "~1",
          "measured": f"{mem:.2f}", "met": mem <= 1.2},
         {"target": "instantiate + initialize, fresh process", "goal": "<= 1 s",

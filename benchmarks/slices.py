@@ -25,19 +25,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from run import W20, machine  # noqa: E402
-from fmu_gearbox.config import load_raw, normalize_units, parse_config  # noqa: E402
-from fmu_gearbox.lumped import build_model  # noqa: E402
+from run import W20, machine, model_for  # noqa: E402
 from fmu_gearbox.solver import FlangeInputs, Simulator  # noqa: E402
 
 SIGNALS = ("mesh.sp[1].F_n", "mesh.rp[1].F_n", "bearing.p[1].F_t")
-
-
-def model(slices: int):
-    raw = normalize_units(load_raw(ROOT / "configs" / "wt_2p2MW_stage1.toml"))
-    raw["flanges"]["carrier"]["mode"], raw["flanges"]["sun"]["mode"] = "speed", "torque"
-    raw["mesh"]["slices"] = slices
-    return build_model(parse_config(raw))
 
 
 def run(m, settle=0.1, window=0.3, dt=1e-3):
@@ -65,7 +56,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "slices.json"))
     a = ap.parse_args()
-    models = {n: model(n) for n in a.slices}
+    models = {n: model_for(("speed", "torque"), slices=n) for n in a.slices}
     walls = {n: [] for n in a.slices}
     sig, passes = {}, {}
     for _ in range(a.repeat):  # interleaved over the slicings: drift hits all alike
