@@ -453,23 +453,20 @@ def plot(res: Result, out_dir: Path, dpi: int = 110, small: bool = False) -> lis
                label="generator + brake (x -ratio)", lw=0.8)
         a.axhline(0.0, color="k", lw=0.5)
         a.set_ylabel("torque [MN m]")
-        a = ax[2]
-        for j in range(1, n_p + 1):
-            a.plot(ts, df[f"gearbox.mesh.sp[{j}].F_n"].to_numpy()[sel] / KN, lw=0.7,
-                   label=f"sun-planet {j}")
-        for j in range(1, n_p + 1):
-            a.plot(ts, df[f"gearbox.mesh.rp[{j}].F_n"].to_numpy()[sel] / KN, lw=0.7, ls="--",
-                   label=f"ring-planet {j}")
-        a.axhline(0.0, color="k", lw=0.5)
-        a.set_ylabel("mesh F_n [kN]\n(<0: back flank)")
-        a = ax[3]
-        for j in range(1, n_p + 1):
-            a.plot(ts, df[f"gearbox.bearing.p[{j}].F_t"].to_numpy()[sel] / KN, lw=0.7,
-                   label=f"planet {j} F_t")
-        for j in range(1, n_p + 1):
-            a.plot(ts, df[f"gearbox.bearing.p[{j}].F_r"].to_numpy()[sel] / KN, lw=0.7, ls="--",
-                   label=f"planet {j} F_r")
-        a.set_ylabel("planet bearing [kN]")
+        # per-planet signals [kN]: (column, line style, label) templates, {} = planet number
+        per_planet = (
+            (ax[2], (("gearbox.mesh.sp[{}].F_n", "-", "sun-planet {}"),
+                     ("gearbox.mesh.rp[{}].F_n", "--", "ring-planet {}"))),
+            (ax[3], (("gearbox.bearing.p[{}].F_t", "-", "planet {} F_t"),
+                     ("gearbox.bearing.p[{}].F_r", "--", "planet {} F_r"))))
+        for a, specs in per_planet:
+            for col, ls, label in specs:
+                for j in range(1, n_p + 1):
+                    a.plot(ts, df[col.format(j)].to_numpy()[sel] / KN, lw=0.7, ls=ls,
+                           label=label.format(j))
+        ax[2].axhline(0.0, color="k", lw=0.5)
+        ax[2].set_ylabel("mesh F_n [kN]\n(<0: back flank)")
+        ax[3].set_ylabel("planet bearing [kN]")
         a = ax[4]
         shaft_p = (df["gearbox.carrier.tau"] * df["gearbox.carrier.w"]).to_numpy()[sel]
         a.plot(ts, df["rotor.aero.P"].to_numpy()[sel] / MW, label="aerodynamic")
