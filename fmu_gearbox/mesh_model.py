@@ -215,7 +215,9 @@ def _assemble(rows, tables, n_z, beta_b, p_bt, advance, time_varying, const_k) -
     kappa = col("kappa")
     s_lo, s_hi = col("s_lo"), col("s_hi")
     span = (s_hi - s_lo) + np.abs(kappa) * dz
-    n_pairs = int(np.ceil(span.max() / p_bt)) + 1 if time_varying else 1
+    # the pair lattice (pitch p_bt) has at most floor(span / p_bt) + 1 points on a span; the
+    # 1e-9 keeps the extra point of a span that is a whole number of pitches up to rounding
+    n_pairs = int(np.floor(span.max() / p_bt + 1e-9)) + 1 if time_varying else 1
     tab_s0 = np.array([tables[r["mesh"]][0][0] for r in rows])
     tab_ds = np.array([tables[r["mesh"]][0][1] - tables[r["mesh"]][0][0] for r in rows])
     tab_k = np.array([tables[r["mesh"]][1] for r in rows])

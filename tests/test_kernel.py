@@ -1,7 +1,9 @@
 """Contracts of the compiled kernel's calling convention (fmu_gearbox.kernel)."""
 import numpy as np
+import pytest
 
-from conftest import model_from, ref_raw
+from conftest import ROOT, model_from, ref_raw
+from fmu_gearbox.config import load_raw, normalize_units
 from fmu_gearbox.kernel_cache import kernel
 from fmu_gearbox.solver import Simulator
 
@@ -92,3 +94,32 @@ def test_each_woodbury_form_solves_the_updated_system_or_declines():
                 if ok:
                     err = np.abs(out - want).max() / np.abs(want).max()
                     assert err < 1e-9, (kind, seed, form, err)
+
+
+@pytest.mark.parametrize("config", ["wt_2p2MW_stage1", "seed000_14_28_70_helical",
+                                    "seed000_14_28_70_spur"])
+def test_the_cell_capacity_holds_every_tooth_pair_in_the_path_of_contact(config):
+    """Each slice has n_pairs cell slots (the lattice points of pitch p_bt on the path of
+    contact, plus the entry/exit ramps): with two more slots, over 3 mesh cycles at 1500
+    carrier angles per cycle, the extra slots never get stiffness and every flank's cells
+    are the same, so the capacity loses no tooth pair; and the last slot is used (a
+    capacity one short fails this on all three sets)."""
+    fl = model_from(normalize_units(load_raw(ROOT / "configs" / f"{config}.toml"))).flanks
+    assert fl.time_varying.all()
+    cycle = fl.p_bt / np.abs(fl.sigma * fl.advance).max()  # carrier angle per mesh cycle
+    F, nz = fl.n_flanks, fl.n_slices
+    for npair in (fl.n_pairs, fl.n_pairs + 2):
+        out = [np.zeros((F, npair, nz)) for _ in range(4)]
+        ks = []
+        for phi in np.linspace(0.0, 3 * cycle, 4500):
+            kernel.flank_cells(phi, fl.s0, fl.sigma, fl.s_lo, fl.s_hi, fl.kappa, fl.z, fl.dz,
+                               fl.len_factor, fl.time_varying, fl.k_const, fl.tab_s0,
+                               fl.tab_ds, fl.tab_k, fl.tab_e, fl.p_bt, fl.advance, *out)
+            ks.append(out[2].copy())
+        if npair == fl.n_pairs:
+            base = np.array(ks)
+            assert (base[:, :, -1, :] > 0).any()  # the last slot is needed
+        else:
+            big = np.array(ks)
+            assert not (big[:, :, fl.n_pairs:, :] > 0).any()
+            assert np.array_equal(big[:, :, :fl.n_pairs, :], base)
