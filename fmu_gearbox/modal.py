@@ -97,6 +97,7 @@ def modal_analysis(model: LumpedModel, rel_tol_multiplicity: float = 1e-4) -> Mo
     M = model.M
     K = 0.5 * (K + K.T)
     w2, phi = sla.eigh(K, M)
+    phi = pure_degenerate_bases(model, w2, phi)
     w2 = np.where(w2 < 0, 0.0, w2)
     freq = np.sqrt(w2) / (2 * np.pi)
     # kinetic energy per body: phi_b^T (M phi)_b (cross terms with phi_c go to the body)
@@ -114,6 +115,76 @@ def modal_analysis(model: LumpedModel, rel_tol_multiplicity: float = 1e-4) -> Mo
     family = classify(model, phi, freq)
     mult = multiplicities(freq, rel_tol_multiplicity)
     return ModalResult(freq, phi, kin, strain, family, mult)
+
+
+def _family_forms(model: LumpedModel) -> list[np.ndarray]:
+    """Symmetric forms whose Rayleigh quotients are the energy shares `classify` reads:
+    central translation/tilt, central rotation/axial, in-plane (each phi^T A phi = sum of
+    phi_i (M phi)_i over the coordinate group)."""
+    M = model.M
+    out = []
+    for idx in _coordinate_groups(model):
+        D = np.zeros(model.n_dof)
+        D[idx] = 1.0
+        out.append(0.5 * (D[:, None] * M + M * D[None, :]))
+    return out
+
+
+def _coordinate_groups(model: LumpedModel) -> tuple[list[int], list[int], list[int]]:
+    """(translation/tilt of central members, rotation/axial of central members + flanges,
+    in-plane coordinates incl. the planets' r, t, thz) — coordinate indices."""
+    rot_ax = [2, 5, 8, 11, 14, 17] + list(model.flange_dofs.values())
+    trans_tilt = [0, 1, 3, 4, 6, 7, 9, 10, 12, 13, 15, 16]
+    inplane = [0, 1, 5, 6, 7, 11, 12, 13, 17] + list(model.flange_dofs.values())
+    for j in range(model.n_planets):
+        o = 18 + 6 * j
+        inplane += [o, o + 1, o + 5]
+    return trans_tilt, rot_ax, inplane
+
+
+def pure_degenerate_bases(model: LumpedModel, w2: np.ndarray, phi: np.ndarray,
+                          rel_tol: float = 1e-8) -> np.ndarray:
+    """Mode shapes with each degenerate eigenspace re-expressed in the basis that separates
+    the families.
+
+    Within an eigenvalue repeated to rel_tol (e.g. an isotropic carrier's axial and lateral
+    modes at one frequency) the solver returns an arbitrary M-orthonormal basis, which mixes
+    families at round-off-amplified levels and makes the classification depend on the LAPACK
+    build. Rotating the cluster onto the eigenvectors of the family energy forms, one after
+    the other within the still-repeated groups, gives pure shapes whenever they exist; the
+    rotation is orthogonal, so the shapes stay mass-normalised eigenvectors.
+    """
+    phi = phi.copy()
+    forms = _family_forms(model)
+    scale = max(float(np.abs(w2).max()), 1e-300)
+    start = 0
+    n = len(w2)
+    while start < n:
+        stop = start + 1
+        while stop < n and abs(w2[stop] - w2[start]) <= rel_tol * max(abs(w2[start]), 1e-9 * scale):
+            stop += 1
+        if stop - start > 1:
+            phi[:, start:stop] = _split_by_forms(phi[:, start:stop], forms)
+        start = stop
+    return phi
+
+
+def _split_by_forms(basis: np.ndarray, forms: list[np.ndarray], tol: float = 1e-6) -> np.ndarray:
+    """Rotate an orthonormal cluster basis to diagonalise forms[0], then recurse on forms[1:]
+    inside each group of (to tol) equal Rayleigh quotients."""
+    if not forms or basis.shape[1] == 1:
+        return basis
+    q, V = np.linalg.eigh(basis.T @ forms[0] @ basis)
+    basis = basis @ V
+    out = np.empty_like(basis)
+    start = 0
+    while start < len(q):
+        stop = start + 1
+        while stop < len(q) and q[stop] - q[start] <= tol:
+            stop += 1
+        out[:, start:stop] = _split_by_forms(basis[:, start:stop], forms[1:], tol)
+        start = stop
+    return out
 
 
 def multiplicities(freq: np.ndarray, rel_tol: float) -> tuple[int, ...]:
@@ -139,13 +210,7 @@ def classify(model: LumpedModel, phi: np.ndarray, freq: np.ndarray) -> tuple[str
     e = phi * Mphi  # per-coordinate energy share (cross terms attributed to the row)
     tot = e.sum(axis=0)
     tot = np.where(np.abs(tot) < 1e-300, 1.0, tot)
-    rot_ax = [2, 5, 8, 11, 14, 17] + list(model.flange_dofs.values())
-    trans_tilt = [0, 1, 3, 4, 6, 7, 9, 10, 12, 13, 15, 16]
-    inplane = [0, 1, 5, 6, 7, 11, 12, 13, 17] + list(model.flange_dofs.values())
-    for j in range(model.n_planets):
-        o = 18 + 6 * j
-        inplane += [o, o + 1, o + 5]
-    out_plane = [i for i in range(model.n_dof) if i not in inplane]
+    trans_tilt, rot_ax, inplane = _coordinate_groups(model)
     helix0 = model.flanks.beta_b == 0.0
     n = model.n_planets
     fam = []

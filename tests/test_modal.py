@@ -167,6 +167,33 @@ def test_helix0_planes_decouple(path):
         assert (fam in IN_PLANE_FAMILIES) == (s > 0.5)
 
 
+@pytest.mark.parametrize("path", [SPUR, LP, HELICAL])
+def test_families_do_not_depend_on_the_basis_the_eigensolver_picks(path):
+    """Within a repeated eigenvalue any orthonormal basis is a valid answer of eigh, and which
+    one comes back depends on the LAPACK build (an isotropic carrier's axial and lateral modes
+    share a frequency on the 14-28-70 set). Scrambling every cluster with a random rotation
+    must not change the families."""
+    import scipy.linalg as sla
+    from fmu_gearbox.modal import classify, pure_degenerate_bases
+    model = model_of(path)
+    K = mean_stiffness(model)
+    w2, phi = sla.eigh(0.5 * (K + K.T), model.M)
+    f = np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi)
+    reference = classify(model, pure_degenerate_bases(model, w2, phi), f)
+    assert "mixed" not in reference
+    rng = np.random.default_rng(7)
+    scrambled = phi.copy()
+    # index clusters: a new cluster starts where w2 jumps by more than 1e-9 relative
+    starts = np.flatnonzero(np.r_[True, np.diff(w2) > 1e-9 * np.abs(w2[1:]).clip(1.0)])
+    clusters = np.split(np.arange(len(w2)), starts[1:])
+    assert any(len(c) > 1 for c in clusters)
+    for c in clusters:
+        if len(c) > 1:
+            Q, _ = np.linalg.qr(rng.standard_normal((len(c), len(c))))
+            scrambled[:, c] = phi[:, c] @ Q
+    assert classify(model, pure_degenerate_bases(model, w2, scrambled), f) == reference
+
+
 def test_helical_planes_couple():
     """Control for the test above: at 20 deg helix the planes do couple."""
     model = model_of(HELICAL)
