@@ -1,8 +1,5 @@
 """Compiled hot path: contact cells, contact forces and the implicit time step.
 
-No BLAS/LAPACK calls (``@``, ``np.linalg``) in this module: numba would bind them through
-scipy, and inside an FMU host that load order corrupts the heap at process exit.
-
 Plain-array numba functions, no Python objects. The same routines serve the statics, the
 time stepping and the outputs, so there is one implementation of the contact law.
 Compiled functions are cached on disk; :mod:`fmu_gearbox.kernel_cache` makes that cache

@@ -29,13 +29,6 @@ def cache_root() -> Path:
 
 
 def _load():
-    # Load scipy's shared libraries (libgfortran/openblas) before numba loads cached machine
-    # code: in the other order a pythonfmu host process aborts at exit with a corrupted heap
-    # (glibc "corrupted double-linked list" in libgfortran's fini). Seen with pythonfmu 0.7.0,
-    # numba 0.68, scipy 1.17; reproduced and fixed by this import alone.
-    import scipy.linalg  # noqa: F401
-    import scipy.sparse  # noqa: F401
-
     code = _SRC.read_bytes()
     digest = hashlib.sha256(code).hexdigest()[:16]
     name = f"fmu_gearbox_kernel_{digest}"

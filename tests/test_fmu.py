@@ -287,20 +287,56 @@ def test_variable_communication_steps(fmu_path, unzipped):
     inst.free()
 
 
-def test_a_master_that_never_frees_the_instance_exits_cleanly(fmu_path):
-    """Regression: the host process aborted at exit (heap corruption in libgfortran's fini)
-    when numba loaded cached code before scipy's libraries; it failed ~85 % of the runs."""
-    import subprocess
-    code = ("from fmpy import extract, read_model_description\n"
+_NO_FREE = ("from fmpy import extract, read_model_description\n"
             "from fmpy.fmi2 import FMU2Slave\n"
-            f"md = read_model_description({str(fmu_path)!r}); d = extract({str(fmu_path)!r})\n"
+            "import sys; p = sys.argv[1]\n"
+            "md = read_model_description(p); d = extract(p)\n"
             "f = FMU2Slave(guid=md.guid, unzipDirectory=d, "
             "modelIdentifier=md.coSimulation.modelIdentifier, instanceName='x')\n"
-            "f.instantiate(); f.setupExperiment(startTime=0.0)\n"
-            "f.enterInitializationMode(); f.exitInitializationMode(); f.doStep(0.0, 1e-3)\n")
+            "f.instantiate()\n")
+
+
+def test_a_master_that_never_frees_the_instance_exits_cleanly(fmu_path):
+    """Regression: the host process aborted at exit ("corrupted double-linked list", found in
+    libgfortran's fini) in 0-100 % of the runs, with or without fmi2FreeInstance: pythonfmu
+    0.7.0's binary writes into its freed interpreter holder at exit (fmu_gearbox.pythonfmu_exit;
+    the slow test below shows it deterministically under valgrind)."""
+    import subprocess
+    code = _NO_FREE + ("f.setupExperiment(startTime=0.0)\n"
+                       "f.enterInitializationMode(); f.exitInitializationMode()\n"
+                       "f.doStep(0.0, 1e-3)\n")
     for _ in range(3):
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        r = subprocess.run([sys.executable, "-c", code, str(fmu_path)], capture_output=True,
+                           text=True)
         assert r.returncode == 0, r.stderr[-500:]
+
+
+def test_a_python_host_gets_the_exit_guard_for_the_fmus_own_binary(fmu_path, unzipped):
+    from fmu_gearbox import pythonfmu_exit
+    inst = Instance(fmu_path, unzipped)
+    so = Path(unzipped) / "binaries" / "linux64" / "PlanetaryGearbox.so"
+    assert str(so.resolve()) in pythonfmu_exit._guarded
+    inst.free()
+    # the builder instantiates the slave with no FMU around it: nothing to guard
+    assert not pythonfmu_exit.guard_exit(None, "PlanetaryGearbox")
+    assert not pythonfmu_exit.guard_exit(Path(unzipped) / "resources", "NoSuchModel")
+
+
+@pytest.mark.slow
+def test_no_use_after_free_at_exit_under_valgrind(fmu_path):
+    """valgrind reports pythonfmu's finalizePythonInterpreter reading freed memory at exit
+    unless the exit guard released the holder first (checked: it does on a build without it)."""
+    import subprocess
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind not installed")
+    log = Path(fmu_path).with_suffix(".valgrind.txt")
+    r = subprocess.run(["valgrind", f"--log-file={log}", sys.executable, "-c", _NO_FREE,
+                        str(fmu_path)], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONMALLOC": "malloc"}, timeout=1200)
+    assert r.returncode == 0, r.stderr[-500:]
+    text = log.read_text()
+    assert "ERROR SUMMARY" in text
+    assert "finalizePythonInterpreter" not in text
 
 
 def test_interface_mismatch_is_refused_with_a_message():
