@@ -55,6 +55,8 @@ def build(config: Path = DEFAULT_CONFIG, out: Path = DEFAULT_OUT, prebuild: bool
         script = HERE / "fmu_gearbox" / "slave" / "planetary_gearbox_fmu.py"
         fmu = FmuBuilder.build_FMU(script, dest=out, project_files=[pkg, *extra],
                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    from fmu_gearbox.pythonfmu_patch import patch_fmu
+    patch_fmu(Path(fmu))  # pythonfmu 0.7.0 use-after-free at process exit
     return Path(fmu)
 
 

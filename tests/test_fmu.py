@@ -299,7 +299,7 @@ _NO_FREE = ("from fmpy import extract, read_model_description\n"
 def test_a_master_that_never_frees_the_instance_exits_cleanly(fmu_path):
     """Regression: the host process aborted at exit ("corrupted double-linked list", found in
     libgfortran's fini) in 0-100 % of the runs, with or without fmi2FreeInstance: pythonfmu
-    0.7.0's binary writes into its freed interpreter holder at exit (fmu_gearbox.pythonfmu_exit;
+    0.7.0's binary writes into its freed interpreter holder at exit (fmu_gearbox.pythonfmu_patch;
     the slow test below shows it deterministically under valgrind)."""
     import subprocess
     code = _NO_FREE + ("f.setupExperiment(startTime=0.0)\n"
@@ -311,21 +311,54 @@ def test_a_master_that_never_frees_the_instance_exits_cleanly(fmu_path):
         assert r.returncode == 0, r.stderr[-500:]
 
 
-def test_a_python_host_gets_the_exit_guard_for_the_fmus_own_binary(fmu_path, unzipped):
-    from fmu_gearbox import pythonfmu_exit
-    inst = Instance(fmu_path, unzipped)
-    so = Path(unzipped) / "binaries" / "linux64" / "PlanetaryGearbox.so"
-    assert str(so.resolve()) in pythonfmu_exit._guarded
-    inst.free()
-    # the builder instantiates the slave with no FMU around it: nothing to guard
-    assert not pythonfmu_exit.guard_exit(None, "PlanetaryGearbox")
-    assert not pythonfmu_exit.guard_exit(Path(unzipped) / "resources", "NoSuchModel")
+def test_the_fmu_binary_is_pythonfmus_with_only_the_exit_destructor_neutralised(fmu_path):
+    import pythonfmu
+    from fmu_gearbox.pythonfmu_patch import ENDBR64, RET, patched, symbol_file_offset
+    with zipfile.ZipFile(fmu_path) as z:
+        ours = z.read("binaries/linux64/PlanetaryGearbox.so")
+    shipped = (Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64"
+               / "libpythonfmu-export.so").read_bytes()
+    off = symbol_file_offset(ours)
+    assert ours[off:off + 5] == ENDBR64 + RET
+    assert len(ours) == len(shipped)
+    diff = [i for i in range(len(ours)) if ours[i] != shipped[i]]
+    assert diff == [off + 4]
+    assert patched(ours) == (ours, "already patched")
+    # a prologue we do not know is left alone
+    odd = shipped[:off + 4] + b"\x90" + shipped[off + 5:]
+    assert patched(odd)[0] == odd and patched(odd)[1].startswith("left alone")
+
+
+@pytest.mark.parametrize("free", [False, True], ids=["no-free", "free"])
+def test_a_c_master_runs_the_fmu_and_exits_cleanly(fmu_path, tmp_path, free):
+    """README's non-Python masters: a C program dlopens the binary with libpython preloaded.
+    Before the exit fix it aborted at every exit ("free(): corrupted unsorted chunks")."""
+    import subprocess
+    import sysconfig
+    cc = shutil.which("cc") or shutil.which("gcc")
+    libpython = Path(sysconfig.get_config_var("LIBDIR") or "") / (
+        sysconfig.get_config_var("INSTSONAME") or "")
+    if cc is None or not libpython.is_file():
+        pytest.skip(f"needs a C compiler ({cc}) and a shared libpython ({libpython})")
+    exe = tmp_path / "c_master"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(ROOT / "tests" / "data" / "c_master.c"),
+                    "-ldl"], check=True)
+    d = Path(extract(str(fmu_path), str(tmp_path / "unz")))
+    guid = read_model_description(str(fmu_path)).guid
+    import site
+    env = {**os.environ, "LD_PRELOAD": str(libpython), "PYTHONHOME": sys.base_prefix,
+           "PYTHONPATH": os.pathsep.join(site.getsitepackages())}
+    args = [str(exe), str(d / "binaries" / "linux64" / "PlanetaryGearbox.so"), guid,
+            (d / "resources").as_uri()] + (["free"] if free else [])
+    r = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-800:]
+    assert "status 0" in r.stdout
 
 
 @pytest.mark.slow
 def test_no_use_after_free_at_exit_under_valgrind(fmu_path):
     """valgrind reports pythonfmu's finalizePythonInterpreter reading freed memory at exit
-    unless the exit guard released the holder first (checked: it does on a build without it)."""
+    unless the build neutralised it (checked: it does on a build without the fix)."""
     import subprocess
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind not installed")

@@ -18,7 +18,6 @@ from pythonfmu.default_experiment import DefaultExperiment  # noqa: E402
 
 from fmu_gearbox.fmu_adapter import GearboxAdapter, load_build_info  # noqa: E402
 from fmu_gearbox.fmu_interface import UNITS  # noqa: E402
-from fmu_gearbox.pythonfmu_exit import guard_exit  # noqa: E402
 
 slave_class = "PlanetaryGearbox"
 _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
@@ -37,7 +36,6 @@ class PlanetaryGearbox(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        guard_exit(self.resources, slave_class)  # pythonfmu 0.7.0 use-after-free at exit
         info, prebuilt_path = load_build_info(self.resources)
         self._prebuilt_path = prebuilt_path  # loaded lazily: the builder instantiates us too
         self.ad = GearboxAdapter(info)
