@@ -79,6 +79,18 @@ def estop_05ms(fmus, turbine, all_cases, tmp_path_factory):
 # the FMUs and the SSP
 
 @pytest.mark.parametrize("name", ["rotor", "generator"])
+def test_companion_fmus_carry_the_pythonfmu_exit_fix(fmus, name):
+    """Every pythonfmu FMU in the process writes into freed memory at exit unless patched
+    (fmu_gearbox/pythonfmu_patch.py), so the companions are patched as the gearbox is."""
+    from fmu_gearbox.pythonfmu_patch import ENDBR64, RET, symbol_file_offset
+    with zipfile.ZipFile(fmus[name]) as z:
+        so = next(z.read(n) for n in z.namelist()
+                  if n.startswith("binaries/linux64/") and n.endswith(".so"))
+    off = symbol_file_offset(so)
+    assert so[off:off + 5] == ENDBR64 + RET
+
+
+@pytest.mark.parametrize("name", ["rotor", "generator"])
 def test_companion_fmu_validates_clean(fmus, name):
     assert validate_fmu(str(fmus[name])) == []
     md = read_model_description(str(fmus[name]))

@@ -67,6 +67,8 @@ def build_companions(out_dir: Path = DIST) -> dict[str, Path]:
     """Build the rotor and generator FMUs with pythonfmu into ``out_dir``; name -> path."""
     from pythonfmu.builder import FmuBuilder
 
+    from fmu_gearbox.pythonfmu_patch import patch_fmu
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -76,6 +78,7 @@ def build_companions(out_dir: Path = DIST) -> dict[str, Path]:
             paths[comp] = Path(FmuBuilder.build_FMU(
                 SOURCES / f"{stem}.py", dest=out_dir, project_files=[SOURCES / "fmu_support.py"],
                 canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+            patch_fmu(paths[comp])  # pythonfmu 0.7.0 use-after-free at exit, as the gearbox's
     finally:
         # the builder imports the slave from the source tree (and keeps it in sys.modules and
         # its folder on sys.path): drop both so that the FMUs load their own bundled code
