@@ -28,10 +28,10 @@ def build(config: Path = DEFAULT_CONFIG, out: Path = DEFAULT_OUT, prebuild: bool
           init: dict | None = None) -> Path:
     """Build the FMU for ``config`` at ``out``; returns the FMU path."""
     sys.path.insert(0, str(HERE))
-    from pythonfmu.builder import FmuBuilder
-
     from fmu_gearbox.config import load_raw, parse_config
     from fmu_gearbox.fmu_adapter import BUILD_INFO, PREBUILT, GearboxAdapter, make_build_info
+    # pythonfmu's builder + the fix of its binary's use-after-free at process exit
+    from fmu_gearbox.pythonfmu_patch import build_fmu as build_pythonfmu
 
     config, out = Path(config), Path(out)
     info = make_build_info(load_raw(config), init)
@@ -53,11 +53,8 @@ def build(config: Path = DEFAULT_CONFIG, out: Path = DEFAULT_OUT, prebuild: bool
                 pickle.dump((raw, model), f, protocol=pickle.HIGHEST_PROTOCOL)
             extra.append(tmp / PREBUILT)
         script = HERE / "fmu_gearbox" / "slave" / "planetary_gearbox_fmu.py"
-        fmu = FmuBuilder.build_FMU(script, dest=out, project_files=[pkg, *extra],
-                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    from fmu_gearbox.pythonfmu_patch import patch_fmu
-    patch_fmu(Path(fmu))  # pythonfmu 0.7.0 use-after-free at process exit
-    return Path(fmu)
+        return build_pythonfmu(script, dest=out, project_files=[pkg, *extra],
+                               canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 
 def main(argv=None) -> int:

@@ -182,12 +182,10 @@ def null_fmu_floor(n_steps=2000, dt=1e-3):
     import tempfile
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
-    from pythonfmu.builder import FmuBuilder
 
-    from fmu_gearbox.pythonfmu_patch import patch_fmu
+    from fmu_gearbox.pythonfmu_patch import build_fmu  # pythonfmu's builder + the exit fix
     with tempfile.TemporaryDirectory() as tmp:
-        fmu = FmuBuilder.build_FMU(ROOT / "benchmarks" / "null_fmu.py", dest=tmp)
-        patch_fmu(fmu)  # as the gearbox FMU: pythonfmu 0.7.0 use-after-free at exit
+        fmu = build_fmu(ROOT / "benchmarks" / "null_fmu.py", dest=tmp)
         md = read_model_description(str(fmu))
         vr = {v.name: v.valueReference for v in md.modelVariables}
         f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),

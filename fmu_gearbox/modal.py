@@ -156,17 +156,22 @@ def pure_degenerate_bases(model: LumpedModel, w2: np.ndarray, phi: np.ndarray,
     """
     phi = phi.copy()
     forms = _family_forms(model)
-    scale = max(float(np.abs(w2).max()), 1e-300)
-    start = 0
-    n = len(w2)
-    while start < n:
-        stop = start + 1
-        while stop < n and abs(w2[stop] - w2[start]) <= rel_tol * max(abs(w2[start]), 1e-9 * scale):
-            stop += 1
-        if stop - start > 1:
-            phi[:, start:stop] = _split_by_forms(phi[:, start:stop], forms)
-        start = stop
+    floor = 1e-9 * max(float(np.abs(w2).max()), 1e-300)
+    for a, b in _runs(w2, lambda x0, x: abs(x - x0) <= rel_tol * max(abs(x0), floor)):
+        if b - a > 1:
+            phi[:, a:b] = _split_by_forms(phi[:, a:b], forms)
     return phi
+
+
+def _runs(x: np.ndarray, same) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of sorted values x whose members are `same` as the run's
+    first one."""
+    runs, start = [], 0
+    for i in range(1, len(x) + 1):
+        if i == len(x) or not same(x[start], x[i]):
+            runs.append((start, i))
+            start = i
+    return runs
 
 
 def _split_by_forms(basis: np.ndarray, forms: list[np.ndarray], tol: float = 1e-6) -> np.ndarray:
@@ -176,15 +181,8 @@ def _split_by_forms(basis: np.ndarray, forms: list[np.ndarray], tol: float = 1e-
         return basis
     q, V = np.linalg.eigh(basis.T @ forms[0] @ basis)
     basis = basis @ V
-    out = np.empty_like(basis)
-    start = 0
-    while start < len(q):
-        stop = start + 1
-        while stop < len(q) and q[stop] - q[start] <= tol:
-            stop += 1
-        out[:, start:stop] = _split_by_forms(basis[:, start:stop], forms[1:], tol)
-        start = stop
-    return out
+    return np.hstack([_split_by_forms(basis[:, a:b], forms[1:], tol)
+                      for a, b in _runs(q, lambda q0, x: x - q0 <= tol)])
 
 
 def multiplicities(freq: np.ndarray, rel_tol: float) -> tuple[int, ...]:

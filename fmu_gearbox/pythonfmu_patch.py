@@ -65,18 +65,29 @@ def patch_fmu(fmu: Path) -> str:
     notes, out = [], []
     for info, data in items:
         if info.filename.startswith("binaries/linux64/") and info.filename.endswith(".so"):
-            data, note = patched(data)
+            new, note = patched(data)
             notes.append(f"{info.filename}: {note}")
+            if note.startswith("left alone"):
+                warnings.warn(f"pythonfmu exit fix not applied to {fmu.name}: {notes[-1]}",
+                              stacklevel=2)
+            data = new
         out.append((info, data))
     if not notes:
-        notes.append("left alone: no binaries/linux64/*.so")
-    if any(": patched" in n for n in notes):
+        warnings.warn(f"pythonfmu exit fix not applied to {fmu.name}: no binaries/linux64/*.so",
+                      stacklevel=2)
+    if any(new is not old for (_, new), (_, old) in zip(out, items)):
         tmp = fmu.with_suffix(".fmu.tmp")
         with zipfile.ZipFile(tmp, "w") as z:
             for info, data in out:
                 z.writestr(info, data)
         tmp.replace(fmu)
-    for n in notes:
-        if "left alone" in n:
-            warnings.warn(f"pythonfmu exit fix not applied to {fmu.name}: {n}", stacklevel=2)
     return "; ".join(notes)
+
+
+def build_fmu(script: Path, **kwargs) -> Path:
+    """pythonfmu's ``FmuBuilder.build_FMU(script, **kwargs)`` followed by :func:`patch_fmu`:
+    every pythonfmu FMU this project builds goes through here."""
+    from pythonfmu.builder import FmuBuilder
+    fmu = Path(FmuBuilder.build_FMU(script, **kwargs))
+    patch_fmu(fmu)
+    return fmu

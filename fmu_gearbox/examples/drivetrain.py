@@ -65,9 +65,7 @@ def load_source(stem: str):
 
 def build_companions(out_dir: Path = DIST) -> dict[str, Path]:
     """Build the rotor and generator FMUs with pythonfmu into ``out_dir``; name -> path."""
-    from pythonfmu.builder import FmuBuilder
-
-    from fmu_gearbox.pythonfmu_patch import patch_fmu
+    from fmu_gearbox.pythonfmu_patch import build_fmu  # pythonfmu's builder + the exit fix
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -75,10 +73,9 @@ def build_companions(out_dir: Path = DIST) -> dict[str, Path]:
     saved_path = list(sys.path)
     try:
         for comp, stem in COMPANIONS.items():
-            paths[comp] = Path(FmuBuilder.build_FMU(
+            paths[comp] = build_fmu(
                 SOURCES / f"{stem}.py", dest=out_dir, project_files=[SOURCES / "fmu_support.py"],
-                canGetAndSetFMUstate=True, canSerializeFMUstate=True))
-            patch_fmu(paths[comp])  # pythonfmu 0.7.0 use-after-free at exit, as the gearbox's
+                canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     finally:
         # the builder imports the slave from the source tree (and keeps it in sys.modules and
         # its folder on sys.path): drop both so that the FMUs load their own bundled code

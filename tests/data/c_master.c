@@ -13,7 +13,6 @@ static void logger(void* env, const char* name, int status, const char* cat, con
   va_list ap; va_start(ap, msg); vfprintf(stderr, msg, ap); fprintf(stderr, "\n"); va_end(ap); }
 static void* alloc(size_t n, size_t s) { return calloc(n, s); }
 int main(int argc, char** argv) {
-  /* argv: so path, guid, resource uri, free? */
   void* h = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
   if (!h) { fprintf(stderr, "%s\n", dlerror()); return 2; }
   struct { void* l; void* a; void* f; void* s; void* e; } cb = { (void*)logger, (void*)alloc, (void*)free, 0, 0 };
