@@ -261,6 +261,7 @@ class LoadOptions:
 
 
 RING_MODELS = ("rigid", "flexible")
+RING_ATTACHMENTS = ("zone", "pitch_point")  # ring-mesh cells on the rim: issue 15
 RIM_ELEMENTS_MIN = 12  # fewer elements cannot resolve the n = 2..5 flexural waves (issue 15)
 RIM_SUPPORTS_MIN = 3  # two supports leave the rim free to translate along their line
 
@@ -291,6 +292,7 @@ class RingOptions:
     foundation_k_tangential: float = 0.0
     foundation_k_axial: float = 0.0
     modal_damping_ratio: float = 0.02
+    attachment: str = "zone"
 
     @property
     def flexible(self) -> bool:
@@ -328,7 +330,11 @@ def _parse_ring(d: dict, gear) -> RingOptions:
                     "foundation_k_radial", "foundation_k_tangential", "foundation_k_axial")}
     rs = _positive(_length(d, "support_radius", s, 0.0), "ring.support_radius", True)
     zeta = _take(d, "modal_damping_ratio", s, 0.02)
+    att = _take(d, "attachment", s, "zone", kind=str)
     _no_extra(d, s)
+    if att not in RING_ATTACHMENTS:
+        raise ConfigError(f"ring.attachment = {att!r} (rule: one of "
+                          f"{', '.join(RING_ATTACHMENTS)})")
     if not 0.0 <= zeta < 1.0:
         raise ConfigError(f"ring.modal_damping_ratio = {zeta!r} (rule: 0 <= ratio < 1)")
     found = [k for k in ks if k.startswith("foundation") and ks[k] > 0.0]
@@ -356,7 +362,7 @@ def _parse_ring(d: dict, gear) -> RingOptions:
                                   f"support with n_supports = {ns})")
     return RingOptions(model=model, rim_thickness=float(h), elements=el, n_modes=nm,
                        n_supports=ns, support_radius=float(rs), modal_damping_ratio=float(zeta),
-                       **{k: float(v) for k, v in ks.items()})
+                       attachment=att, **{k: float(v) for k, v in ks.items()})
 
 
 @dataclass(frozen=True)

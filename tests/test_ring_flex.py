@@ -46,6 +46,7 @@ def out(sim, y, name):
     ({**RIM, "foundation_k_radial": 1e9}, ("ring.foundation_k_radial", "either")),
     ({**RIM, "n_modes": 1000}, ("ring.n_modes", "1000", "3 * elements")),
     ({**RIM, "modal_damping_ratio": 1.5}, ("ring.modal_damping_ratio", "1.5", "< 1")),
+    ({**RIM, "attachment": "nodes"}, ("ring.attachment", "'nodes'", "zone, pitch_point")),
     ({"model": "flexible", "rim_thickness": 0.08, "n_supports": 0,
       "foundation_k_radial": 1e9, "foundation_k_tangential": 1e9},
      ("ring.foundation_k_axial", "0.0", "foundation")),
@@ -108,43 +109,65 @@ def test_static_balance_support_reactions(flex_model):
         assert abs(out(sim, y, f"ring.F_{c}") - f_ring) < 1e-6 * fn
 
 
-def _rim_static_under_planets(m, sim, y, phi):
-    """Independent static rim solution (the unreduced rim, ring_rim.rim_static) under the
-    ring-mesh forces F_n of the outputs, applied at the pitch points along the flank normals;
-    u_r at the planets' angles."""
-    rf = m.rim
-    fl = m.flanks
-    th, f_r, f_t, r_c = [], [], [], []
-    for f in rf.flanks:
+def _rim_under_cells(m, sim):
+    """Independent check data: the unreduced rim (ring_rim.rim_matrices, a dense solve) under
+    the model's own ring-mesh cell forces, each applied at its cell's position (carrier angle
+    + the cell's angle on the path of contact, its radius) along the flank normal. Returns per
+    drive ring flank (planet, cell weights f_i / sum f, the rim's approach at the cells
+    along n in the unreduced solution, the model's rim approach there) and the unreduced
+    rim's u_r at the planets' angles."""
+    rf, fl = m.rim, m.flanks
+    x = sim.state.x
+    phi = x[m.i_phi]
+    sim.cells_at(phi)
+    sim.internal_forces(x, sim.state.v, 0.0)  # flank kinematics g (rim share included)
+    cols, _, _, Gm = sim._rim
+    nr, mm, n0 = len(rf.flanks), rf.n_modes, rf.n0
+    eta = x[n0:n0 + mm]
+    spec = rf.spec
+    Kr, dofs = ring_rim.rim_matrices(spec)[1:]
+    load = np.zeros(Kr.shape[0])
+    cells = []
+    for r, f in enumerate(rf.flanks):
         if fl.back[f]:
             continue
-        j = int(fl.planet[f])
-        P, n = fl.pitch_point[f], fl.normal[f]
-        a = np.arctan2(P[1], P[0])
-        e_r = np.array([np.cos(a), np.sin(a)])
-        e_t = np.array([-np.sin(a), np.cos(a)])
-        F = out(sim, y, f"mesh.rp[{j + 1}].F_n")
-        # the approach is n . (u_ring - u_planet) (mesh_cells.structure_vectors), so a
-        # compressive F pushes the ring along -n
-        th.append(phi + a)
-        f_r.append(-F * float(n[:2] @ e_r))
-        f_t.append(-F * float(n[:2] @ e_t))
-        r_c.append(float(np.hypot(P[0], P[1])))
-    # one r_c per call of static_rim: the pitch points share the ring's pitch radius
-    assert np.ptp(r_c) < 1e-9
-    ang = np.asarray(m.planet_angles) + phi
-    field = ring_rim.rim_static(rf.spec, np.array(th), np.array(f_r), np.array(f_t), r_c[0])
-    return field.at(ang)[:, 0]
+        g = sim.g[f]
+        s, z, k, e = (a[f].ravel() for a in (sim.cs, sim.cz, sim.ck, sim.ce))
+        d = g[0] + g[1] * s + g[2] * z - e - fl.gap[f]
+        on = (d > 0) & (k > 0)
+        fc = k[on] * d[on]  # quasi-static: the elastic cell force
+        s = s[on]
+        P, mh, n = fl.pitch_point[f][:2], fl.m_hat[f][:2], fl.normal[f][:2]
+        X = P[None] + s[:, None] * mh[None]  # the cells' points (mesh_cells: X = P + s m)
+        a = np.arctan2(X[:, 1], X[:, 0])
+        n_r = n[0] * np.cos(a) + n[1] * np.sin(a)
+        n_t = -n[0] * np.sin(a) + n[1] * np.cos(a)
+        rad = np.hypot(X[:, 0], X[:, 1])
+        for i in range(len(fc)):  # the approach is n . (u_ring - u_planet): ring pushed by -f n
+            load += ring_rim._load_vector(spec, [phi + a[i]], -fc[i] * n_r[i], -fc[i] * n_t[i],
+                                          rad[i])
+        d_model = Gm[r] @ eta + x[n0 + mm + r] + (Gm[r + nr] @ eta) * s
+        cells.append((int(fl.planet[f]), fc / fc.sum(), phi + a, n_r, n_t, rad, d_model))
+    field = ring_rim.RimField(np.linalg.solve(Kr, load), dofs, np.zeros((0, 2)), spec)
+    res = []
+    for j, w, ang, n_r, n_t, rad, d_model in cells:
+        u = np.array([field.at([ang[i]], rad[i])[0] for i in range(len(w))])
+        res.append((j, w, n_r * u[:, 0] + n_t * u[:, 1], d_model))
+    return res, field.at(np.asarray(m.planet_angles) + phi)[:, 0]
 
 
-def test_moving_attachment_quasi_static_deflection_under_planets():
-    """Turning slowly (0.1 rad/s), the rim deflection under each planet at several carrier
-    angles equals the static rim solution for the planets' mesh forces at that angle
-    (the unreduced rim, independent of the reduction and the kernel), within 1 %."""
+def test_moving_attachment_cells_against_the_unreduced_rim():
+    """Turning slowly (0.1 rad/s), at three carrier angles (across a support spacing): the
+    unreduced rim loaded by the model's own ring-mesh cell forces, each at its cell's
+    position, gives at the cells the rim approach the model's zone attachment (modes, slope,
+    residual) gives them: the force-weighted mean per flank within 1.5 % (measured -0.9 ..
+    +0.8 %; the pitch-point attachment: +6.4 .. +11.1 %), cell by cell within 3 % RMS of it
+    (1.0-2.2 %; pitch point 6.5-12 %), and the rim's radial deflection under each planet
+    within 1.5 % (-0.6 .. +1.1 %; pitch point +6.5 .. +18.6 %)."""
     m = build_model(parse_config(flex_raw(modal_damping_ratio=0.05)))
+    assert m.rim.slope  # the default attachment is the zone's
     sim = Simulator(m, h=2e-4)
-    w = 0.1
-    u = FlangeInputs(carrier_w=w, sun_tau=-TAU_C / m.kin.ratio)
+    u = FlangeInputs(carrier_w=0.1, sun_tau=-TAU_C / m.kin.ratio)
     sim.initialize(0.0, u)
     t = 0.0
     checked = 0
@@ -152,12 +175,17 @@ def test_moving_attachment_quasi_static_deflection_under_planets():
         while t < t_end - 1e-12:
             t += 0.01
             y = sim.advance(t, u)
-        phi = sim.state.x[m.i_phi]
-        ref = _rim_static_under_planets(m, sim, y, phi)
+        flanks, ur_ref = _rim_under_cells(m, sim)
+        assert len(flanks) == 3
+        for j, w, d_ref, d_model in flanks:
+            mean = w @ d_ref
+            assert mean < -1e-5  # the rim gives way by tens of microns under each planet
+            assert abs(w @ d_model / mean - 1.0) < 0.015, (j, w @ d_model, mean)
+            rms = np.sqrt(w @ (d_model - d_ref) ** 2)
+            assert rms < 0.03 * abs(mean), (j, rms, mean)
         got = np.array([out(sim, y, f"ring.u_r_at_p[{j}]") for j in range(1, 4)])
-        scale = np.abs(ref).max()
-        assert scale > 1e-6  # the planets deflect the rim by microns
-        assert np.abs(got - ref).max() < 0.01 * scale, (phi, got, ref)
+        assert np.abs(ur_ref).max() > 1e-5
+        assert np.abs(got / ur_ref - 1.0).max() < 0.015, (got, ur_ref)
         checked += 1
     assert checked == 3
 
@@ -376,8 +404,9 @@ def test_static_balance_on_a_foundation():
 
 
 def test_modal_damping_fitted_modes_and_rim_modes():
-    """configs/wt_2p2MW_stage1_flexring.toml: the modes without rim motion (rim kinetic share
-    < 1 %) keep the fitted damping.ratio (median within 2 %, none above 1.5 times it); the
+    """configs/wt_2p2MW_stage1_flexring.toml: the modes without rim motion (rim kinetic and
+    strain-energy shares < 1 %: a mesh mode with 0.5 % of its kinetic but 1.5 % of its strain
+    energy in the rim, at 471 Hz, has 1.50 times the ratio) keep the fitted damping.ratio (median within 2 %, none above 1.5 times it); the
     rim's modes (share >= 90 %) carry their own modal damping ratio (within -10 / +50 %: the
     meshes and supports add theirs)."""
     from pathlib import Path
@@ -388,11 +417,12 @@ def test_modal_damping_fitted_modes_and_rim_modes():
                       "wt_2p2MW_stage1_flexring.toml")
     m = build_model(cfg)
     f, zeta = modal_damping_ratios(m)
-    share = modal_analysis(m).kinetic["rim"]
+    res = modal_analysis(m)
+    share = res.kinetic["rim"]
     elastic = f > 1e-6 * f.max()
-    sys_ = elastic & (share < 0.01)
+    sys_ = elastic & (share < 0.01) & (res.strain["ring.rim"] < 0.01)
     rim = elastic & (share >= 0.9)
-    assert sys_.sum() >= 10 and rim.sum() >= 10
+    assert sys_.sum() >= 8 and rim.sum() >= 10
     r = zeta[sys_] / cfg.damping_ratio
     assert np.median(r) == pytest.approx(1.0, abs=0.02) and r.max() < 1.5
     q = zeta[rim] / cfg.ring.modal_damping_ratio

@@ -399,7 +399,7 @@ def mean_flank_matrices(model: LumpedModel) -> dict[int, np.ndarray]:
     rim_rows = {}
     if model.rim is not None:  # ring flanks on the rim, attached at carrier angle 0
         from .ring_flex import attach
-        Gm, _ = attach(model.rim, 0.0)
+        Gm, _, Gm1 = attach(model.rim, 0.0)
         rim_rows = {int(f): r for r, f in enumerate(model.rim.flanks)}
     for f in np.flatnonzero(~fl.back):
         Kf = np.zeros((model.n_dof, model.n_dof))
@@ -409,6 +409,7 @@ def mean_flank_matrices(model: LumpedModel) -> dict[int, np.ndarray]:
             g[d] = model.fl_G[f]
             rf, r = model.rim, rim_rows[int(f)]
             g[rf.n0:rf.n0 + rf.n_modes, 0] = Gm[r]
+            g[rf.n0:rf.n0 + rf.n_modes, 1] = Gm1[r]  # zone attachment: the slope along s
             if r < rf.n_res:  # its residual coordinate
                 g[rf.n0 + rf.n_modes + r, 0] = 1.0
             Kf = g @ S[f] @ g.T

@@ -22,8 +22,16 @@ Residual flexibility: the m modal coordinates miss part of a point load's local 
 ring flank gets a massless coordinate w_f after the modal ones, a spring of stiffness
 1 / c_f(angle) in series with its mesh (c_f = a^T G a, G the residual flexibility for
 (F_r, F_t) at the contact radius, a = (n_r, n_t)), quasi-static (no mesh damping on it).
-The whole flank attaches at its pitch point (the contact cells spread over a few degrees of
-the line of action; their spread is not resolved: an approximation, docs/model.md).
+Zone attachment (``[ring] attachment = "zone"``, the default): a flank's cells lie on its
+path of contact, X(s) = P + s m for s in [s_lo, s_hi], which spans a few degrees of the rim.
+Each cell at s sees the rim's approach a(s) . eta there (the beam shape functions at the
+point's own angle and radius); the flank carries it as the weighted least-squares affine fit
+a0 + a1 s over the path (weights: the tooth pair's stiffness per length k'(s)), a0 on the
+flank's constant term and a1 on its s slope (columns 0 and 1 of its structure vectors). Its
+residual spring is the unreduced rim's static compliance to a unit load spread over the path
+with the same weights, averaged over the path, less what the modes carry of it
+(ring_rim.zone_static). ``attachment = "pitch_point"``: the whole flank attaches at its pitch
+point (a0 = a(0), no slope; residual = the point-load residual there), the first model.
 """
 from __future__ import annotations
 
@@ -39,6 +47,7 @@ from ..errors import ConfigError
 RING = 1
 TOOTH_FILL = 0.5  # share of the tooth annulus (root to tip circle) that is steel (assumption)
 GRID_PER_ELEMENT = 8  # attachment-table points per element (linear interpolation in between)
+ZONE_POINTS = 25  # samples of a flank's path of contact for the zone attachment
 
 # The module providing RimSpec, rim_modes, shapes_at (the contract of model/ring_rim.py);
 # tests may substitute a stand-in (tests/rim_standin.py).
@@ -68,6 +77,10 @@ class RingFlex:
     flanks: np.ndarray  # (Fr,) int: the ring flanks
     theta: np.ndarray  # (Fr,) carrier-frame angle of each flank's pitch point [rad]
     tab: np.ndarray  # (Fr, n_g + 1, m) attachment coefficients a_fi on the grid (periodic)
+    # (Fr, n_g + 1, m) [1/m]: the coefficients' slope along s (zone attachment; zeros with
+    # the pitch-point attachment)
+    tab1: np.ndarray
+    s_centroid: np.ndarray  # (Fr,) [m]: the weight centroid of each flank's zone (0: pitch point)
     ur_tab: np.ndarray  # (n_g + 1, m) radial deflection u_r,i at the neutral axis [m]
     # (n_res, n_g + 1): each ring flank's residual compliance c_f [m/N] on the grid (n_res = 0
     # without a residual table), and (n_res, n_g + 1) the neutral-axis radial deflection per
@@ -82,6 +95,25 @@ class RingFlex:
     react: np.ndarray
     k_axial: float  # axial stiffness on the ring body's z [N/m]
     k_tilt: float  # tilt stiffness on its thx, thy [N m/rad]
+
+    def coupling_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The kernel's coupling rows (kernel.rim): U column 3 f + c (int), the pitch point's
+        carrier-frame angle [rad] and the coefficient table (rows, n_g + 1, m) of each row;
+        the flanks' constant terms first, then their slopes along s (zone attachment)."""
+        cols = [3 * self.flanks]
+        th = [self.theta]
+        tab = [self.tab]
+        if self.slope:
+            cols.append(3 * self.flanks + 1)
+            th.append(self.theta)
+            tab.append(self.tab1)
+        return (np.concatenate(cols).astype(np.int64), np.ascontiguousarray(np.concatenate(th)),
+                np.ascontiguousarray(np.concatenate(tab, 0)))
+
+    @property
+    def slope(self) -> bool:
+        """Whether the flanks carry the rim's slope along s (the zone attachment)."""
+        return bool(np.any(self.tab1 != 0.0))
 
     @property
     def n_modes(self) -> int:
@@ -140,6 +172,63 @@ def reduced_rim(spec):
     return _MODES_CACHE[key]
 
 
+def flank_zone(flanks, f: int, n_points: int = ZONE_POINTS) -> dict:
+    """Flank f's path of contact as seen by the rim: samples s [m] (X = P + s m, P the pitch
+    point), trapezoidal weights w (sum 1) times the pair stiffness per length k'(s) (uniform
+    for constant-stiffness meshes), the points' angle from the pitch point's dth [rad] and
+    radius r [m] (carrier frame), and the in-plane normal's radial and tangential
+    components n_r, n_t in each point's polar frame."""
+    s = np.linspace(float(flanks.s_lo[f]), float(flanks.s_hi[f]), n_points)
+    w = np.full(n_points, 1.0)
+    w[[0, -1]] = 0.5
+    k = np.asarray(flanks.tab_k[f], float)
+    if np.any(k > 0.0):
+        s_tab = float(flanks.tab_s0[f]) + float(flanks.tab_ds[f]) * np.arange(len(k))
+        w = w * np.interp(s, s_tab, k)
+    w = w / w.sum()
+    P = np.asarray(flanks.pitch_point[f], float)[:2]
+    m = np.asarray(flanks.m_hat[f], float)[:2]
+    n = np.asarray(flanks.normal[f], float)[:2]
+    X = P[None, :] + s[:, None] * m[None, :]
+    ang = np.arctan2(X[:, 1], X[:, 0])
+    dth = np.angle(np.exp(1j * (ang - np.arctan2(P[1], P[0]))))
+    n_r = n[0] * np.cos(ang) + n[1] * np.sin(ang)
+    n_t = -n[0] * np.sin(ang) + n[1] * np.cos(ang)
+    return dict(s=s, w=w, dth=dth, r=np.hypot(X[:, 0], X[:, 1]), n_r=n_r, n_t=n_t)
+
+
+def _zone_tables(B, modes, spec, grid, sh, z, has_res):
+    """(tab, tab1, ctab, ur_res) rows of one ring flank with the zone attachment on the grid
+    of pitch-point housing angles (see the module docstring): the weighted least-squares fit
+    a0 + a1 s of the modal approach over the path, the residual compliance of the spread
+    load and the neutral-axis radial deflection per unit residual coordinate at the pitch
+    point's angle."""
+    R = float(modes.radius)
+    w, s = z["w"], z["s"]
+    n_g1, m = sh.shape[0], sh.shape[1]
+    A0 = np.zeros((n_g1 - 1, m))
+    A1 = np.zeros_like(A0)
+    for q in range(len(s)):  # one sample of the path at a time: the tables stay small
+        sq = np.asarray(B.shapes_at(modes, grid[:-1] + z["dth"][q]))
+        a = z["n_r"][q] * sq[:, :, 0] + z["n_t"][q] * (sq[:, :, 1] - (R - z["r"][q]) * sq[:, :, 2])
+        A0 += w[q] * a
+        A1 += (w[q] * s[q]) * a
+    S1, S2 = float(w @ s), float(w @ s ** 2)
+    det = S2 - S1 ** 2  # the weights sum to 1
+    a0 = (S2 * A0 - S1 * A1) / det
+    a1 = (A1 - S1 * A0) / det
+    per = lambda t: np.concatenate([t, t[:1]], 0)  # noqa: E731 - periodic: last node = first
+    if not has_res:
+        return per(a0), per(a1), None, None
+    c_full, ur_full = B.zone_static(spec, grid[:-1], z["dth"], z["n_r"], z["n_t"], z["r"], w)
+    om2 = np.asarray(modes.omega, float) ** 2
+    abar = A0  # the weighted mean of the modal approach = a0 + a1 s_bar
+    c = c_full - (abar ** 2 / om2).sum(1)
+    c = np.maximum(c, 1e-6 * c.max())  # positive by Rayleigh-Ritz; the floor guards rounding
+    ur = (ur_full - (sh[:-1, :, 0] * abar / om2).sum(1)) / c
+    return per(a0), per(a1), per(c), per(ur)
+
+
 def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) -> RingFlex:
     """Reduce the rim and tabulate the ring flanks' attachment (see the module docstring)."""
     B = rim_backend()
@@ -156,8 +245,15 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
     theta = np.zeros(len(ring_f))
     tab = np.zeros((len(ring_f), n_g + 1, m))
     has_res = getattr(modes, "residual", None) is not None and hasattr(B, "residual_at")
+    if rg.attachment == "zone" and not hasattr(B, "zone_static"):
+        raise ConfigError("ring.attachment = 'zone' (rule: needs the rim model's zone_static; "
+                          "use attachment = 'pitch_point')")
     ctab = np.zeros((len(ring_f) if has_res else 0, n_g + 1))
     ur_res = np.zeros_like(ctab)
+    tab1 = np.zeros_like(tab)
+    s_c = np.zeros(len(ring_f))
+    zone = rg.attachment == "zone"
+    cache: dict = {}  # flanks with the same zone geometry relative to their pitch point
     for r, f in enumerate(ring_f):
         P = np.asarray(flanks.pitch_point[f], float)
         n = np.asarray(flanks.normal[f], float)
@@ -170,6 +266,18 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
         if not np.allclose(fl_G[f, [0, 1, 5], 1:], 0.0, atol=1e-12):
             raise AssertionError("ring flank with in-plane s/z structure terms")
         theta[r] = th
+        if zone:
+            z = flank_zone(flanks, f)
+            key = tuple(np.round(np.concatenate([z[k] for k in ("s", "w", "dth", "n_r", "n_t",
+                                                                 "r")]), 12))
+            if key not in cache:
+                cache[key] = _zone_tables(B, modes, spec, grid, sh, z, has_res)
+            tab[r], tab1[r], c, ur = cache[key]
+            s_c[r] = float(z["w"] @ z["s"])
+            if has_res:
+                ctab[r] = c
+                ur_res[r] = ur
+            continue
         tab[r] = n_r * sh[:, :, 0] + n_t * (sh[:, :, 1] - (R - r_c) * sh[:, :, 2])
         if has_res:
             a = np.array([n_r, n_t])
@@ -206,7 +314,8 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
                           (r_s * ft * dl).sum(0)])
     return RingFlex(spec=spec, modes=modes, n0=n0, react=react, omega=np.asarray(modes.omega, float),
                     zeta=rg.modal_damping_ratio, flanks=ring_f.astype(np.int64), theta=theta,
-                    tab=np.ascontiguousarray(tab), ctab=np.ascontiguousarray(ctab),
+                    tab=np.ascontiguousarray(tab), tab1=np.ascontiguousarray(tab1), s_centroid=s_c,
+                    ctab=np.ascontiguousarray(ctab),
                     ur_res=np.ascontiguousarray(ur_res),
                     ur_tab=np.ascontiguousarray(sh[:, :, 0]),
                     support_angles=np.asarray(modes.support_angles, float),
@@ -229,20 +338,23 @@ def condensed_ring_supports(cfg: StageConfig, r_s: float) -> np.ndarray:
                      0.5 * ns * ka * r_s ** 2, 0.5 * ns * ka * r_s ** 2, ns * kt * r_s ** 2])
 
 
-def attach(rf: RingFlex, phi: float) -> tuple[np.ndarray, np.ndarray]:
-    """((F_r, m) attachment coefficients, (n_res,) residual stiffnesses [N/m]) at carrier
-    angle phi (the kernel's interpolation, kernel.rim.rim_attach)."""
+def attach(rf: RingFlex, phi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """((F_r, m) attachment coefficients of the flanks' constant terms, (n_res,) residual
+    stiffnesses [N/m], (F_r, m) coefficients of their slopes along s [1/m]) at carrier angle
+    phi (the kernel's interpolation, kernel.rim.rim_attach)."""
     n_g = rf.tab.shape[1] - 1
     out = np.zeros((len(rf.flanks), rf.n_modes))
+    out1 = np.zeros_like(out)
     kres = np.zeros(rf.n_res)
     for r in range(len(rf.flanks)):
         u = ((phi + rf.theta[r]) / (2 * pi) % 1.0) * n_g
         i = min(int(u), n_g - 1)
         c = u - i
         out[r] = rf.tab[r, i] + c * (rf.tab[r, i + 1] - rf.tab[r, i])
+        out1[r] = rf.tab1[r, i] + c * (rf.tab1[r, i + 1] - rf.tab1[r, i])
         if r < rf.n_res:
             kres[r] = 1.0 / (rf.ctab[r, i] + c * (rf.ctab[r, i + 1] - rf.ctab[r, i]))
-    return out, kres
+    return out, kres, out1
 
 
 def extend_model(model, cfg: StageConfig):

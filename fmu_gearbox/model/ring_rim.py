@@ -40,7 +40,7 @@ from math import pi
 
 import numpy as np
 from scipy import sparse
-from scipy.linalg import eigh
+from scipy.linalg import cho_factor, cho_solve, eigh
 from threadpoolctl import threadpool_limits
 
 from ..errors import ConfigError
@@ -360,6 +360,39 @@ def rim_static(spec: RimSpec, angles, F_r, F_t, r_load: float | None = None) -> 
     u = np.linalg.solve(K, f)
     return RimField(u, dofs, _support_reaction(spec) @ u if spec.n_supports else
                     np.zeros((0, 2)), spec)
+
+
+def zone_static(spec: RimSpec, centers, offsets, n_r, n_t, radii, weights
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The unreduced rim under a unit load spread over a contact zone, for each zone centre.
+
+    The zone is the flank's path of contact: points at angles ``centers[c] + offsets[s]``
+    [rad] and radii ``radii[s]`` [m] of the section, each carrying the share ``weights[s]``
+    (summing to 1) of a unit force in the in-plane direction (``n_r[s]``, ``n_t[s]``) (radial
+    outward, tangential along +theta at that point). Returns, per centre, the weighted mean
+    approach of the zone's points along their directions under that load, c [m/N] (the zone's
+    static compliance, = b^T K^-1 b, b the load vector), and the radial deflection at the
+    neutral axis at the centre angle, u_r [m/N]. One Cholesky factorisation serves all
+    centres (BLAS on one thread, as rim_modes)."""
+    centers = np.asarray(centers, float)
+    offsets = np.asarray(offsets, float)
+    w = np.asarray(weights, float)
+    n_c, n_s = len(centers), len(offsets)
+    R = spec.radius_neutral
+    with threadpool_limits(limits=1, user_api="blas"):
+        _, K, dofs = rim_matrices(spec)
+        if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
+            raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs "
+                              "supports")
+        B = np.zeros((n_c, dofs.n_dof))
+        for s in range(n_s):  # one sparse interpolation per zone point, over all centres
+            P = _interp(spec, centers + offsets[s])
+            row = (n_r[s] * P[0::3] + n_t[s] * (P[1::3] - (R - radii[s]) * P[2::3]))
+            B += w[s] * row.toarray()
+        X = cho_solve(cho_factor(K), B.T)                        # (n_dof, n_c)
+        c = np.einsum("cd,dc->c", B, X)
+        ur = np.einsum("cd,dc->c", _interp(spec, centers)[0::3].toarray(), X)
+    return c, ur
 
 
 def _support_reaction(spec: RimSpec) -> np.ndarray:

@@ -333,8 +333,11 @@ class Simulator:
                              np.zeros((0, 4), np.int64))
             return
         self.n0 = rf.n0
-        self._rim = (rf.flanks, np.ascontiguousarray(rf.theta), rf.tab,
-                     np.zeros((len(rf.flanks), rf.n_modes)))
+        # rows of the coupling: U's column 3 f + c per ring flank f, the constant terms (c = 0)
+        # first (the residual coordinates' rows), then the slopes along s (c = 1) of the zone
+        # attachment (kernel.rim)
+        cols, th, tab = rf.coupling_rows()
+        self._rim = (cols, th, tab, np.zeros((len(cols), rf.n_modes)))
         self._rim_res = (rf.ctab, np.zeros(rf.n_res))  # residual compliance table, 1 / c now
         self._rim_empty = None
         self._rim_c = 2.0 * rf.zeta * rf.omega
@@ -350,18 +353,25 @@ class Simulator:
         rf, nm, N = self.rim, self.names, self.model.n_planets
         fl = self.model.flanks
         pl = fl.planet[rf.flanks]
-        # per planet, its drive ring flank's rim row
+        # per planet, its drive ring flank's rim row, its slope row (-1: none) and the zone's
+        # weight centroid along s [m] (k_rp_eff takes the rim's approach there)
         rows = [int(np.flatnonzero((pl == j) & ~fl.back[rf.flanks])[0]) for j in range(N)]
+        nr = len(rf.flanks)
+        slope = len(self._rim[0]) > nr
+        rows1 = [r + nr if slope else -1 for r in rows]
+        s_c = [float(rf.s_centroid[r]) for r in rows]
         n_out = len(rim_output_names(self.model))
         real = dict(react=rf.react, rim_c=self._rim_c,
                     support_force=np.asarray(rf.support_force).reshape(-1, rf.n_modes),
                     ur_tab=rf.ur_tab, ur_res=rf.ur_res,
-                    planets=np.asarray(self.model.planet_angles, float))
+                    planets=np.asarray(self.model.planet_angles, float),
+                    keff_s=np.asarray(s_c, float))
         ints = dict(isc=[n_out] + [nm.index(k) for k in ("ring.tau", "ring.F_x", "ring.F_y",
                                                           "power.dissipated")],
                     res_planet=pl[:rf.n_res], keff_row=rows,
                     i_fn=[nm.index(f"mesh.rp[{j + 1}].F_n") for j in range(N)],
-                    i_k=[nm.index(f"mesh.rp[{j + 1}].k") for j in range(N)])
+                    i_k=[nm.index(f"mesh.rp[{j + 1}].k") for j in range(N)],
+                    keff_row1=rows1)
         return (kernel.pack(kernel.RIM_OUT_REAL, real, np.float64) +
                 kernel.pack(kernel.RIM_OUT_INT, ints, np.int64))
 
@@ -369,11 +379,11 @@ class Simulator:
         """Attach the ring flanks to the rim at carrier angle phi (self._rim[3]; rows of U)."""
         if self.rim is None:
             return
-        fl_, th, tab, Gm = self._rim
+        cols, th, tab, Gm = self._rim
         kernel.rim_attach(float(phi), th, tab, Gm, *self._rim_res)
         n0, m_ = self.n0, self.rim.n_modes
-        for r, f in enumerate(fl_):
-            self.U[n0:n0 + m_, 3 * f] = Gm[r]
+        for r, u in enumerate(cols):
+            self.U[n0:n0 + m_, u] = Gm[r]
 
     def _rim_args(self, lhs) -> tuple:
         if self.rim is None:
@@ -397,7 +407,7 @@ class Simulator:
             W = np.zeros((self.n, U0.shape[1]))
             W[:n0] = J0inv @ U0
             Q = U0.T @ W[:n0]
-            cols = 3 * self.rim.flanks
+            cols = self._rim[0]
             Q0r = np.ascontiguousarray(Q[np.ix_(cols, cols)])
             if len(self._lhs_cache) > 8:
                 self._lhs_cache.clear()

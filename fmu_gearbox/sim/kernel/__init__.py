@@ -39,7 +39,7 @@ from .linalg import _csr_matvec, _matvec, woodbury_core, woodbury_inv, woodbury_
 from .outputs import (assemble_outputs, body_outputs, khbeta_cycle_mean, khbeta_update,
                       kgamma_cycle_mean, kgamma_update, mesh_outputs, outputs_at)
 from .pack import INT_FIELDS, REAL_FIELDS, _unpack_int, _unpack_real, pack
-from .rim import RIM_OUT_INT, RIM_OUT_REAL, rim_approach, rim_attach, rim_outputs
+from .rim import RIM_OUT_INT, RIM_OUT_REAL, rim_attach, rim_outputs
 from .step import advance_outputs, internal_forces, newmark_steps
 from .stress import stress_from_kinematics, stress_outputs
 
@@ -57,6 +57,6 @@ __all__ = [
     "rotating_frame_forces", "runout_gap", "scatter_flank_forces", "stress_from_kinematics",
     "stress_outputs",
     "woodbury_core", "woodbury_inv", "woodbury_sym",
-    "_csr_matvec", "_matvec", "_unpack_int", "_unpack_real", "rim_approach", "rim_attach",
+    "_csr_matvec", "_matvec", "_unpack_int", "_unpack_real", "rim_attach",
     "rim_outputs", "RIM_OUT_INT", "RIM_OUT_REAL",
 ]

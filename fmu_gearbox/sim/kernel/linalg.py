@@ -46,7 +46,8 @@ def woodbury_core(y, z, W, Q, S, active, out, ws_A, ws_b, ws_idx, ws_piv, nd=-1)
     """out = y - W_A (I + S_A Q_AA)^{-1} S_A z_A  (Woodbury, active flanks only).
 
     With y = J0^{-1} r and z = U^T J0^{-1} r this is (J0 + U S U^T)^{-1} r. W's rows from nd
-    on (nd < 0: none) are nonzero in the flanks' constant columns only (_subtract_low_rank).
+    on (nd < 0: none) are nonzero in the flanks' constant and slope columns only
+    (_subtract_low_rank).
     """
     n = y.shape[0]
     F = S.shape[0]
@@ -82,8 +83,9 @@ def woodbury_core(y, z, W, Q, S, active, out, ws_A, ws_b, ws_idx, ws_piv, nd=-1)
 @njit(**JIT)
 def _subtract_low_rank(y, W, idx, na, u, out, nd):
     """out = y - sum over loaded flanks a of W[:, 3 idx[a] : +3] u[3 a : +3]. Rows from nd on
-    (nd < 0: none) have W entries in the flanks' constant columns (3 idx[a]) only: the
-    flexible ring's coordinates (kernel.rim.rim_lhs), so the zero products are not formed."""
+    (nd < 0: none) have W entries in the flanks' constant and slope columns (3 idx[a] + 0, 1)
+    only: the flexible ring's coordinates (kernel.rim.rim_lhs), so the zero products with
+    the z columns are not formed."""
     n = y.shape[0]
     n1 = n if nd < 0 else nd
     for i in range(n1):
@@ -96,7 +98,8 @@ def _subtract_low_rank(y, W, idx, na, u, out, nd):
     for i in range(n1, n):
         acc = y[i]
         for a in range(na):
-            acc -= W[i, 3 * idx[a]] * u[3 * a]
+            c = 3 * idx[a]
+            acc -= W[i, c] * u[3 * a] + W[i, c + 1] * u[3 * a + 1]
         out[i] = acc
 
 

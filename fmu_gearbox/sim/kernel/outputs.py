@@ -359,13 +359,14 @@ def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_ka
                fl_hand, gap, eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio, ic,
                i_sun, ring_thz, Bp, kb, cb, pin_e, clr, sup_off, sup_k, sup_c, reach, cells_given,
                cs, cz, ck, ce, mo, slice_load, bo, y, pi_on, pi_a, pi_p, pi_idx, st_tab_h,
-               st_tab_fa, st_tab_fb, st_nf, so, g):
+               st_tab_fa, st_tab_fb, st_nf, so, g, rim_g):
     """All outputs at state (x, v, phi_f) with inputs u = [w_c, tau_c, w_s, tau_s]: cells at
     the carrier angle (unless cells_given: then those of the step that produced the state,
     i.e. the forces the integrator applied), mesh and body outputs, assembled into y (see
     assemble_outputs); the slice loads of every mesh into slice_load; the tooth stresses
     (stress.stress_from_kinematics, tables st_*) into so (2N, 3); the flank kinematics of x
-    into g (F, 3). gap: the flanks'
+    into g (F, 3), with rim_g[0] (the flexible ring's share: kernel.rim) added, and rim_g[1]
+    to their rates (rim_g (2, 0, 3): a rigid ring, nothing added). gap: the flanks'
     backlash, less the run-out's approach change at this carrier angle (cells.runout_gap),
     for the mesh outputs and the stresses alike; pi_on: add the pitch deviations to the
     cells (cells.pitch_cells)."""
@@ -375,6 +376,11 @@ def outputs_at(x, v, phi_f, u, speed_src, fl_s0, fl_sigma, fl_slo, fl_shi, fl_ka
     gd = np.empty((F, 3))
     flank_kinematics(x, fl_dofs, fl_G, g)
     flank_kinematics(v, fl_dofs, fl_G, gd)
+    if rim_g.shape[1] > 0:
+        for f in range(F):
+            for c in range(3):
+                g[f, c] += rim_g[0, f, c]
+                gd[f, c] += rim_g[1, f, c]
     if not cells_given:
         skip = np.empty(F, np.bool_)
         back_flanks_out_of_reach(g, fl_back, reach, gap, skip)

@@ -4,8 +4,10 @@ of the flank kinematics and forces, and of the Woodbury matrices.
 
 Layout: the last m + n_res coordinates, x[n0:n0 + m] the rim's modal coordinates eta,
 x[n0 + m + r] ring flank r's residual deflection w_r (n_res = 0 or the number of ring flanks;
-n0 = n - m - n_res). Ring flank rim_fl[r] gets approach sum_k Gm[r, k] eta_k + w_r on its
-constant term (column 0 of G): its pitch point attaches to the rim. w_r is massless: the
+n0 = n - m - n_res). Row r of the coupling is U's column rim_fl[r] = 3 f + c: ring flank f's
+term c (0: constant, 1: the slope along s) gains sum_k Gm[r, k] eta_k (model/ring_flex.py:
+the zone attachment's affine fit a0 + a1 s, or the pitch point's a0 alone); the first n_res
+rows are the flanks' constant terms, which also gain w_r. w_r is massless: the
 residual flexibility c_r (what the m modes miss of a point load there) in series with the
 mesh, k_r w_r + F_r = 0 with k_r = 1 / c_r at the current angle (kres). Its velocity is
 Newmark's (the trapezoidal rate of w_r) and enters the flank's approach rate like the other
@@ -51,12 +53,12 @@ def rim_attach(phi, theta, tab, Gm, ctab, kres):
 
 @njit(**JIT)
 def rim_kinematics(x, rim_fl, Gm, nres, skip, out_g):
-    """out_g[f, 0] += sum_k Gm[r, k] x[n0 + k] + x[n0 + m + r] for ring flank f = rim_fl[r]
-    (not skipped)."""
+    """out_g[f, c] += sum_k Gm[r, k] x[n0 + k] (+ x[n0 + m + r] for r < nres) for row r of
+    the rim coupling, U column rim_fl[r] = 3 f + c, flank f not skipped."""
     m = Gm.shape[1]
     n0 = x.shape[0] - m - nres
     for r in range(rim_fl.shape[0]):
-        f = rim_fl[r]
+        f = rim_fl[r] // 3
         if skip[f]:
             continue
         acc = 0.0
@@ -64,17 +66,19 @@ def rim_kinematics(x, rim_fl, Gm, nres, skip, out_g):
             acc += Gm[r, k] * x[n0 + k]
         if r < nres:
             acc += x[n0 + m + r]
-        out_g[f, 0] += acc
+        out_g[f, rim_fl[r] - 3 * f] += acc
 
 
 @njit(**JIT)
 def rim_scatter(fm, rim_fl, Gm, nres, out):
-    """out[n0 + k] += Gm[r, k] fm[f, 0], out[n0 + m + r] += fm[f, 0]: the ring flanks' forces
-    on the rim's coordinates (the transpose of rim_kinematics: virtual work)."""
+    """out[n0 + k] += Gm[r, k] fm[f, c], out[n0 + m + r] += fm[f, 0] (r < nres): the ring
+    flanks' generalized forces on the rim's coordinates (the transpose of rim_kinematics:
+    virtual work)."""
     m = Gm.shape[1]
     n0 = out.shape[0] - m - nres
     for r in range(rim_fl.shape[0]):
-        v = fm[rim_fl[r], 0]
+        f = rim_fl[r] // 3
+        v = fm[f, rim_fl[r] - 3 * f]
         if r < nres:
             out[n0 + m + r] += v
         if v == 0.0:
@@ -95,27 +99,27 @@ def rim_residual_force(x, kres, out):
 
 @njit(**JIT)
 def rim_gather(y, rim_fl, Gm, nres, active, z):
-    """z[3 f] += U^T y's rim share on loaded ring flanks."""
+    """z[u] += U^T y's rim share on the rows of loaded ring flanks (u = rim_fl[r])."""
     m = Gm.shape[1]
     n0 = y.shape[0] - m - nres
     for r in range(rim_fl.shape[0]):
-        f = rim_fl[r]
-        if active[f] == 0:
+        u = rim_fl[r]
+        if active[u // 3] == 0:
             continue
         acc = 0.0
         for k in range(m):
             acc += Gm[r, k] * y[n0 + k]
         if r < nres:
             acc += y[n0 + m + r]
-        z[3 * f] += acc
+        z[u] += acc
 
 
 @njit(**JIT)
 def rim_lhs(Gm, dinv, rim_fl, W, Q, Q0r, kres, wk, skip):
     """The residual coordinates' diagonal of J0^{-1} (1 / (wk kres)), W's rim rows of the
-    ring-flank columns (D^{-1} g) and Q's ring-flank (0, 0) entries (Q0 + g_r D^{-1} g_s) for
-    the current attachment Gm, on the flanks not skipped (skip[f]: out of reach this step,
-    so unloaded: the Woodbury solves never read their columns)."""
+    ring flanks' coupled columns (D^{-1} g) and Q's entries between those columns
+    (Q0 + g_r D^{-1} g_s) for the current attachment Gm, on the flanks not skipped (skip[f]:
+    out of reach this step, so unloaded: the Woodbury solves never read their columns)."""
     m = Gm.shape[1]
     nres = kres.shape[0]
     n0 = W.shape[0] - m - nres
@@ -123,26 +127,26 @@ def rim_lhs(Gm, dinv, rim_fl, W, Q, Q0r, kres, wk, skip):
     for r in range(nres):
         dinv[m + r] = 1.0 / (wk * kres[r])
     for r in range(nr):
-        if skip[rim_fl[r]]:
+        if skip[rim_fl[r] // 3]:
             continue
-        c = 3 * rim_fl[r]
+        c = rim_fl[r]
         for k in range(m):
             W[n0 + k, c] = Gm[r, k] * dinv[k]
         if r < nres:
             W[n0 + m + r, c] = dinv[m + r]
     for r in range(nr):
-        if skip[rim_fl[r]]:
+        if skip[rim_fl[r] // 3]:
             continue
         for s in range(r + 1):
-            if skip[rim_fl[s]]:
+            if skip[rim_fl[s] // 3]:
                 continue
             acc = Q0r[r, s]
             for k in range(m):
                 acc += Gm[r, k] * Gm[s, k] * dinv[k]
             if r == s and r < nres:
                 acc += dinv[m + r]
-            Q[3 * rim_fl[r], 3 * rim_fl[s]] = acc
-            Q[3 * rim_fl[s], 3 * rim_fl[r]] = acc
+            Q[rim_fl[r], rim_fl[s]] = acc
+            Q[rim_fl[s], rim_fl[r]] = acc
 
 
 @njit(**JIT)
@@ -156,45 +160,29 @@ def rim_solve_tail(dinv, r, y):
 
 @njit(**JIT)
 def rim_rho(rho, rim_fl, Gm, nres, prev_active, active, r):
-    """r += U rho's rim share on ring flanks loaded in either iteration."""
+    """r += U rho's rim share on the rows of ring flanks loaded in either iteration."""
     m = Gm.shape[1]
     n0 = r.shape[0] - m - nres
     for q in range(rim_fl.shape[0]):
-        f = rim_fl[q]
+        u = rim_fl[q]
+        f = u // 3
         if prev_active[f] == 0 and active[f] == 0:
             continue
-        v = rho[3 * f]
+        v = rho[u]
         for k in range(m):
             r[n0 + k] += Gm[q, k] * v
         if q < nres:
             r[n0 + m + q] += v
 
 
-@njit(**JIT)
-def rim_approach(x, rim_fl, Gm, nres, gap, out):
-    """out = gap less each ring flank's rim approach (modal and residual): the outputs passes
-    take the rim's share of the approach through the gap (its velocity share, in the mesh
-    damping of the outputs only, is left out)."""
-    m = Gm.shape[1]
-    n0 = x.shape[0] - m - nres
-    for f in range(gap.shape[0]):
-        out[f] = gap[f]
-    for r in range(rim_fl.shape[0]):
-        acc = 0.0
-        for k in range(m):
-            acc += Gm[r, k] * x[n0 + k]
-        if r < nres:
-            acc += x[n0 + m + r]
-        out[rim_fl[r]] -= acc
-
-
 # The flexible ring's output data, packed like the model (kernel.pack): real fields
 RIM_OUT_REAL = (("react", 2), ("rim_c", 1), ("support_force", 2), ("ur_tab", 2), ("ur_res", 2),
-                ("planets", 1))
+                ("planets", 1), ("keff_s", 1))
 # int fields: [number of rim outputs, index of ring.tau, ring.F_x, ring.F_y, power.dissipated];
 # the planet of each residual coordinate's flank; per planet its drive ring flank's rim row,
-# the index of its mesh.rp F_n and k outputs
-RIM_OUT_INT = (("isc", 1), ("res_planet", 1), ("keff_row", 1), ("i_fn", 1), ("i_k", 1))
+# the index of its mesh.rp F_n and k outputs; per planet the drive flank's slope row (-1: none)
+RIM_OUT_INT = (("isc", 1), ("res_planet", 1), ("keff_row", 1), ("i_fn", 1), ("i_k", 1),
+               ("keff_row1", 1))
 
 
 @njit(**JIT)
@@ -205,7 +193,8 @@ def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
     the end of y: ring.support[k].F_r, .F_t [N], ring.u_r_at_p[j] [m] (modal and residual
     radial deflection at planet j's angle, carrier angle phi) and ring.k_rp_eff[j] [N/m]
     (planet j's ring mesh in series with the rim: F_n / (F_n / k - d), d the rim's share of
-    its drive flank's approach with the attachment Gm; k where F_n <= 0 or k <= 0)."""
+    its drive flank's approach with the attachment Gm, at the zone's weight centroid; k where
+    F_n <= 0 or k <= 0)."""
     react = _v2(ob, ol[0])
     rim_c = _v1(ob, ol[1])
     sf = _v2(ob, ol[2])
@@ -217,6 +206,8 @@ def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
     rows = _v1(oi, il[2])
     i_fn = _v1(oi, il[3])
     i_k = _v1(oi, il[4])
+    keff_s = _v1(ob, ol[6])
+    rows1 = _v1(oi, il[5])
     m = Gm.shape[1]
     n0 = x.shape[0] - m - nres
     # housing reaction and modal damping (the ring body's in-plane coordinates carry nothing)
@@ -262,6 +253,12 @@ def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
             d += Gm[q, k] * x[n0 + k]
         if nres > 0:
             d += x[n0 + m + q]
+        q1 = rows1[j]
+        if q1 >= 0:  # the slope at the zone's weight centroid keff_s[j]
+            d1 = 0.0
+            for k in range(m):
+                d1 += Gm[q1, k] * x[n0 + k]
+            d += keff_s[j] * d1
         fn = y[i_fn[j]]
         kk = y[i_k[j]]
         y[o + j] = fn / (fn / kk - d) if (fn > 0.0 and kk > 0.0) else kk

@@ -15,7 +15,7 @@ from .linalg import _copy, _csr_matvec, _gather_active, _matvec, woodbury_core, 
 from .outputs import (assemble_outputs, khbeta_cycle_mean, khbeta_update, kgamma_cycle_mean,
                       kgamma_update, outputs_at)
 from .pack import _unpack_int, _unpack_real, _v1
-from .rim import (rim_approach, rim_attach, rim_gather, rim_kinematics, rim_lhs, rim_outputs,
+from .rim import (rim_attach, rim_gather, rim_kinematics, rim_lhs, rim_outputs,
                   rim_residual_force, rim_rho, rim_scatter, rim_solve_tail)
 
 
@@ -308,7 +308,7 @@ def newmark_steps(n_steps, h, x, v, a, K, C, J0inv, W, Q, fext_base, fext_k, fex
                     for k in range(3):
                         S_old[f, c, k] = S[f, c, k]
             # the cheapest form the tangents allow (see the three docstrings)
-            # (W's rim rows: the ring flanks' constant columns only, kernel.rim.rim_lhs)
+            # (W's rim rows: the ring flanks' constant and slope columns only, kernel.rim.rim_lhs)
             if not woodbury_inv(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx, ws_d, nd):
                 if not woodbury_sym(y, z, W, Q, S, active, da, ws_L, ws_A, ws_b, ws_idx, ws_d,
                                     nd):
@@ -374,7 +374,7 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
     element acts on the flank, not on its cells). Returns
     newmark_steps' code; on failure the state arrays are restored to their values before the
     call and y is not written. rim_*: the flexible ring (newmark_steps; empty: rigid ring);
-    the outputs take the rim's approach through the gap (kernel.rim.rim_approach), with Gm
+    the outputs add the rim's share to the flank kinematics and rates (kernel.rim), with Gm
     at the current carrier angle for n_steps = 0, else as the last step applied it; the rim's
     own outputs (kernel.rim.rim_outputs, packed data rim_ob/rim_ol, rim_oi/rim_il) come last in
     y, after the stresses."""
@@ -454,9 +454,13 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
     if rim_fl.shape[0] > 0:
         if n_steps == 0:
             rim_attach(x[ic], rim_th, rim_tab, Gm, rim_ctab, kres)
-        gap_out = np.empty(gap.shape[0])
-        rim_approach(x, rim_fl, Gm, kres.shape[0], gap_eff, gap_out)
-        gap_eff = gap_out
+        # the rim's share of the flank kinematics and their rates (kernel.rim)
+        rim_g = np.zeros((2, F, 3))
+        no_skip = np.zeros(F, np.bool_)
+        rim_kinematics(x, rim_fl, Gm, kres.shape[0], no_skip, rim_g[0])
+        rim_kinematics(v, rim_fl, Gm, kres.shape[0], no_skip, rim_g[1])
+    else:
+        rim_g = np.zeros((2, 0, 3))
     N = Bp.shape[0]
     mo = np.empty((2 * N, 9))
     nz = cs.shape[2]
@@ -476,7 +480,7 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
                fl_hand, gap_eff, eta, beta_b, sh_mode, sh_tq, sh_k, sh_c, sh_q, sh_dof, ratio,
                ic, i_sun, ring_thz, Bp, kb, cb, pin_e, clr, sup_off, sup_k, sup_c, reach,
                n_steps > 0, cs, cz, ck, ce, mo, slice_load, bo, yk, pi_on, pi_a, pi_p, pi_idx,
-               st_tab_h, st_tab_fa, st_tab_fb, st_nf, so, g_o)
+               st_tab_h, st_tab_fa, st_tab_fb, st_nf, so, g_o, rim_g)
     if fr_on:  # the elements' transmitted force in the mesh outputs, their dissipation
         fm_o = np.empty((F, 3))
         diss_fr = frac_state_forces(g_o, gap_eff, cs, cz, ck, ce, fr_p, fr_rates, fr_weights,
