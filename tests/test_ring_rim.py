@@ -293,3 +293,31 @@ def test_validation_names_field_value_rule():
         rim_modes(dataclasses.replace(THIN, thickness=-1.0))
     with pytest.raises(ConfigError, match="n_modes"):
         rim_modes(dataclasses.replace(THIN, n_modes=10_000))
+
+
+def test_zone_static_is_the_superposition_of_point_loads():
+    """ring_rim.zone_static (one factorisation, the zone's load vector assembled at once)
+    against point loads solved one by one with rim_static: a unit load spread over five
+    points of a contact zone (different angles, radii, directions, weights) gives the weighted
+    mean approach sum_s sum_s' w_s w_s' n_s . u_s(load at s') and the neutral-axis u_r at the
+    zone's centre, to 1e-9."""
+    from fmu_gearbox.model.ring_rim import zone_static
+    off = np.array([-0.04, -0.02, 0.0, 0.015, 0.03])
+    rad = R_LOAD + np.array([0.004, 0.002, 0.0, -0.002, -0.003])
+    ang_n = np.array([0.35, 0.33, 0.36, 0.38, 0.34])  # direction of each unit force
+    n_r, n_t = np.cos(ang_n), np.sin(ang_n)
+    w = np.array([0.1, 0.25, 0.3, 0.2, 0.15])
+    centers = np.array([0.3, 1.234])
+    c, ur = zone_static(REAL, centers, off, n_r, n_t, rad, w)
+    for ic, c0 in enumerate(centers):
+        app = 0.0
+        u_c = 0.0
+        for q in range(5):  # load at point q, observed at every point s
+            fld = rim_static(REAL, [c0 + off[q]], n_r[q], n_t[q], r_load=rad[q])
+            for s_ in range(5):
+                u = fld.at([c0 + off[s_]], rad[s_])[0]
+                app += w[s_] * w[q] * (n_r[s_] * u[0] + n_t[s_] * u[1])
+            u_c += w[q] * fld.at([c0])[0, 0]
+        assert c[ic] == pytest.approx(app, rel=1e-9)
+        assert ur[ic] == pytest.approx(u_c, rel=1e-9)
+        assert app > 0  # a load along (n_r, n_t) moves its points that way

@@ -160,6 +160,11 @@ def rim_spec(cfg: StageConfig, stage):
 _MODES_CACHE: dict = {}  # (backend, spec) -> RimModes: assembly runs twice per build_model
 
 
+# (backend, spec, residual?, zone geometry) -> one flank's zone tables: the planets' drive
+# (back) flanks share their geometry relative to the pitch point, and build_model assembles twice
+_ZONE_CACHE: dict = {}
+
+
 def reduced_rim(spec):
     """rim_modes(spec) of the backend, cached for the last few specs (a reduction costs
     seconds; analysis.damping.build_model assembles every model twice)."""
@@ -253,7 +258,6 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
     tab1 = np.zeros_like(tab)
     s_c = np.zeros(len(ring_f))
     zone = rg.attachment == "zone"
-    cache: dict = {}  # flanks with the same zone geometry relative to their pitch point
     for r, f in enumerate(ring_f):
         P = np.asarray(flanks.pitch_point[f], float)
         n = np.asarray(flanks.normal[f], float)
@@ -270,9 +274,12 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
             z = flank_zone(flanks, f)
             key = tuple(np.round(np.concatenate([z[k] for k in ("s", "w", "dth", "n_r", "n_t",
                                                                  "r")]), 12))
-            if key not in cache:
-                cache[key] = _zone_tables(B, modes, spec, grid, sh, z, has_res)
-            tab[r], tab1[r], c, ur = cache[key]
+            key = (id(B), spec, has_res, key)
+            if key not in _ZONE_CACHE:
+                if len(_ZONE_CACHE) >= 8:
+                    _ZONE_CACHE.pop(next(iter(_ZONE_CACHE)))
+                _ZONE_CACHE[key] = _zone_tables(B, modes, spec, grid, sh, z, has_res)
+            tab[r], tab1[r], c, ur = _ZONE_CACHE[key]
             s_c[r] = float(z["w"] @ z["s"])
             if has_res:
                 ctab[r] = c

@@ -362,6 +362,23 @@ def rim_static(spec: RimSpec, angles, F_r, F_t, r_load: float | None = None) -> 
                     np.zeros((0, 2)), spec)
 
 
+_FACTOR_CACHE: dict = {}  # RimSpec -> (Cholesky factor of K, dofs): the zones of one rim
+
+
+def _stiffness_factor(spec: RimSpec):
+    """Cholesky factor of the supported rim's K and its DOF layout (cached for the last few
+    specs: every ring flank's zone, and the model's second assembly, solve with the same K)."""
+    if spec not in _FACTOR_CACHE:
+        _, K, dofs = rim_matrices(spec)
+        if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
+            raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs "
+                              "supports")
+        if len(_FACTOR_CACHE) >= 4:
+            _FACTOR_CACHE.pop(next(iter(_FACTOR_CACHE)))
+        _FACTOR_CACHE[spec] = (cho_factor(K), dofs)
+    return _FACTOR_CACHE[spec]
+
+
 def zone_static(spec: RimSpec, centers, offsets, n_r, n_t, radii, weights
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The unreduced rim under a unit load spread over a contact zone, for each zone centre.
@@ -380,16 +397,13 @@ def zone_static(spec: RimSpec, centers, offsets, n_r, n_t, radii, weights
     n_c, n_s = len(centers), len(offsets)
     R = spec.radius_neutral
     with threadpool_limits(limits=1, user_api="blas"):
-        _, K, dofs = rim_matrices(spec)
-        if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
-            raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs "
-                              "supports")
+        fac, dofs = _stiffness_factor(spec)
         B = np.zeros((n_c, dofs.n_dof))
         for s in range(n_s):  # one sparse interpolation per zone point, over all centres
             P = _interp(spec, centers + offsets[s])
             row = (n_r[s] * P[0::3] + n_t[s] * (P[1::3] - (R - radii[s]) * P[2::3]))
             B += w[s] * row.toarray()
-        X = cho_solve(cho_factor(K), B.T)                        # (n_dof, n_c)
+        X = cho_solve(fac, B.T)                                  # (n_dof, n_c)
         c = np.einsum("cd,dc->c", B, X)
         ur = np.einsum("cd,dc->c", _interp(spec, centers)[0::3].toarray(), X)
     return c, ur
