@@ -246,14 +246,18 @@ def _tip_relief_facts(df: pd.DataFrame, raw: dict, out: Path) -> None:
 
 def _rim_facts(df: pd.DataFrame, raw: dict, out: Path) -> None:
     # the mesh in series with the rim is softer than the mesh alone, and stiffer with a thicker
-    # rim; the tooth mesh itself hardly changes (its load distribution only); every planet's
+    # rim; the tooth mesh itself changes through its load distribution only: a thin rim's slope
+    # along the path of contact (every cell on the rim at its own point) moves load off the
+    # tip-relief cells (-5.5 % at 40 mm in the CI window, -3 % in the full sweep), a thicker
+    # rim never softens it (0.2 %: cycle-mean rounding), and it stays within 10 %; every planet's
     # sun and ring meshes carry the same cycle-mean force (its balance), so the two K_gamma
     # agree; the pin error loads planet 1 (K_gamma > 1) and a thinner rim gives way under it
     # (a flatter K_gamma: seed 000's finding for flexible rims)
     d = df.sort_values("rim_thickness")
     assert (d["dyn.k_rp_eff"] < d["dyn.k_rp"]).all()
     assert np.all(np.diff(d["dyn.k_rp_eff"].to_numpy()) > 0)
-    assert np.ptp(d["dyn.k_rp"]) < 0.01 * d["dyn.k_rp"].mean()
+    k = d["dyn.k_rp"].to_numpy(float)
+    assert np.all(np.diff(k) > -2e-3 * k.max()) and k.min() > 0.9 * k.max()
     np.testing.assert_allclose(d["dyn.K_gamma_sp"], d["dyn.K_gamma_rp"], rtol=1e-3)
     assert (d["dyn.K_gamma_sp"] > 1.005).all()
     assert np.all(np.diff(d["dyn.K_gamma_sp"].to_numpy()) > 0)
