@@ -419,3 +419,39 @@ def test_interface_mismatch_is_refused_with_a_message():
     assert not ad.exit_initialization()
     assert "interface mismatch" in ad.messages[-1][1]
     assert not ad.do_step(0.0, 1e-3)
+
+
+_BUILD_AFTER_LOAD = r"""
+import sys, zipfile
+from pathlib import Path
+sys.path.insert(0, sys.argv[3])
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+f.instantiate()
+import pythonfmu
+assert "resources" in Path(pythonfmu.__file__).parts, pythonfmu.__file__  # the FMU's copy
+import build_fmu
+out = build_fmu.build(out=Path(sys.argv[2]))
+with zipfile.ZipFile(out) as z:
+    names = z.namelist()
+print(" ".join(n for n in names if n.startswith("binaries/")))
+"""
+
+
+def test_a_build_in_a_process_that_loaded_an_fmu_has_its_binaries(fmu_path, tmp_path):
+    """Regression: once an FMU of ours is instantiated in a process, ``import pythonfmu`` there is
+    the copy in that FMU's resources (no binaries), and an FMU built afterwards in the same
+    process (a sweep worker whose next case needs another config's FMU, a test session) came
+    out without any binary, stamped as current; libcosim segfaulted loading it. The builder
+    now takes the installed distribution's binaries."""
+    import subprocess
+    r = subprocess.run([sys.executable, "-c", _BUILD_AFTER_LOAD, str(fmu_path),
+                        str(tmp_path / "again.fmu"), str(ROOT)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-1500:]
+    got = set(r.stdout.split())
+    assert {"binaries/linux64/PlanetaryGearbox.so", "binaries/win64/PlanetaryGearbox.dll"} <= got

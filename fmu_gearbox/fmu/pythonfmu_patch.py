@@ -192,10 +192,46 @@ def patch_fmu(fmu: Path) -> str:
     return "; ".join(notes)
 
 
+def _installed_pythonfmu() -> Path:
+    """The installed pythonfmu package folder (the distribution's, whatever ``pythonfmu`` the
+    process imported)."""
+    from importlib.metadata import distribution
+    return Path(distribution("pythonfmu").locate_file("pythonfmu"))
+
+
+def _has_binaries(pkg: Path) -> bool:
+    b = Path(pkg) / "resources" / "binaries"
+    return b.is_dir() and any(b.rglob("*.so")) and any(b.rglob("*.dll"))
+
+
 def build_fmu(script: Path, **kwargs) -> Path:
     """pythonfmu's ``FmuBuilder.build_FMU(script, **kwargs)`` followed by :func:`patch_fmu`:
-    every pythonfmu FMU this project builds goes through here."""
-    from pythonfmu.builder import FmuBuilder
-    fmu = Path(FmuBuilder.build_FMU(script, **kwargs))
+    every pythonfmu FMU this project builds goes through here.
+
+    The builder copies the FMI binaries from its own package folder. In a process that has
+    instantiated one of our FMUs, ``import pythonfmu`` is the copy inside that FMU's
+    resources (pythonfmu's loader puts them first on sys.path), which has no binaries: built
+    there, an FMU came out without any (and libcosim segfaulted loading it). So the builder
+    takes them from the installed distribution, and an FMU without a linux64 and a win64
+    binary is an error, never a result."""
+    import pythonfmu.builder as pb
+    here = Path(pb.HERE)
+    if not _has_binaries(here):
+        installed = _installed_pythonfmu()
+        if not _has_binaries(installed):
+            raise RuntimeError(f"pythonfmu at {installed} has no resources/binaries: "
+                               f"reinstall pythonfmu")
+        pb.HERE = installed
+    try:
+        fmu = Path(pb.FmuBuilder.build_FMU(script, **kwargs))
+    finally:
+        pb.HERE = here
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+    for plat, ext in (("linux64", ".so"), ("win64", ".dll")):
+        if not any(n.startswith(f"binaries/{plat}/") and n.endswith(ext) for n in names):
+            fmu.unlink(missing_ok=True)
+            raise RuntimeError(f"built {fmu.name} without a binaries/{plat}/*{ext} "
+                               f"(pythonfmu builder at {pb.HERE})")
     patch_fmu(fmu)
     return fmu
