@@ -228,25 +228,31 @@ def simulate(scn: Scenario, fmu: Path | None = None, progress: bool | None = Non
              extra_start_values: dict | None = None) -> RunResult:
     """Run ``scn`` through the FMU with fmpy.simulate_fmu; never raises for a failed run
     (``completed`` False, FMU messages collected). ``extra_start_values`` override parameters
-    (SI), e.g. for sensitivity or regression-detection checks."""
-    from fmpy import read_model_description, simulate_fmu
+    (SI), e.g. for sensitivity or regression-detection checks.
+
+    The FMU is loaded once per process (:mod:`fmu_gearbox.studies.loaded_fmu`: model
+    description read and checked once, extracted once, an instance reused through fmi2Reset,
+    which constructs a new slave object), so a sweep's worker pays the fixed cost of a fresh
+    simulate_fmu once; the results are those of a fresh instance (tests/test_loaded_fmu.py).
+    Raises ConfigError if the FMU's variables are not this package's (check_interface)."""
+    from fmpy import simulate_fmu
     from tqdm import tqdm
 
+    from . import loaded_fmu
+
     fmu = Path(fmu) if fmu is not None else ensure_fmu(scn.config)
-    md = read_model_description(str(fmu))
-    check_interface(fmu, md)
-    units = {v.name: (v.unit or "1") for v in md.modelVariables if v.type == "Real"}
+    lf = loaded_fmu.load(fmu, check_interface)
     sv = scn.start_values()
     sv.update(extra_start_values or {})
     t = scn.times()
     u = scn.input_values(t)
-    names = [v.name for v in md.modelVariables if v.causality == "output"]
+    names = lf.outputs
     chosen = names if scn.outputs is None else [n for n in names if n in scn.outputs or
                                                 n in REQUIRED or ".F_n" in n or
                                                 n.startswith(("bearing.", "ring."))]
     messages: list[str] = []
 
-    def logger(_env, _inst, status, _cat, msg):
+    def logger(status, msg):
         if status >= 1:  # warning and worse
             messages.append(msg.decode(errors="replace") if isinstance(msg, bytes) else str(msg))
 
@@ -264,15 +270,20 @@ def simulate(scn: Scenario, fmu: Path | None = None, progress: bool | None = Non
         return True
 
     t0 = time.perf_counter()
-    error, res = None, None
+    error, res, inst = None, None, None
     try:
-        res = simulate_fmu(str(fmu), start_time=0.0, stop_time=scn.duration,
-                           output_interval=scn.step, start_values=sv,
-                           input=input_table(t, u), output=chosen,
-                           debug_logging=True, logger=logger, step_finished=step_finished)
+        with loaded_fmu.log_to(logger):
+            inst = loaded_fmu.take(lf)
+            res = simulate_fmu(lf.unzipdir, start_time=0.0, stop_time=scn.duration,
+                               output_interval=scn.step, start_values=sv,
+                               input=input_table(t, u), output=chosen,
+                               step_finished=step_finished, model_description=lf.md,
+                               fmu_instance=inst)
     except Exception as e:  # noqa: BLE001 - report any master-side failure with the log
         error = f"{type(e).__name__}: {e}"
     finally:
+        if inst is not None:  # also after a failure: the next run resets it
+            loaded_fmu.give_back(lf, inst)
         bar.close()
         restore_fmpy_logger()
     wall = time.perf_counter() - t0
@@ -285,7 +296,7 @@ def simulate(scn: Scenario, fmu: Path | None = None, progress: bool | None = Non
     completed = error is None and math.isclose(t_end, scn.duration, rel_tol=1e-9, abs_tol=1e-12)
     uk = applied_inputs(u, np.rint(df.index.to_numpy() / scn.step).astype(int))
     inp = pd.DataFrame({k: uk[k] for k in INPUTS}, index=df.index)
-    units = {c: units.get(c, "1") for c in chosen} | {k: INPUT_UNIT[k] for k in INPUTS}
+    units = {c: lf.units.get(c, "1") for c in chosen} | {k: INPUT_UNIT[k] for k in INPUTS}
     return RunResult(scn, df, inp, units, completed, t_end, messages, wall, fmu, error)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import functools
 import math
 import re
 import tomllib
@@ -531,10 +532,27 @@ class StageConstants:
 def fmu_adapter_for(config: Path):
     """A fresh GearboxAdapter for ``config``: the FMU's variable table (parameters, inputs,
     outputs) exactly as the slave registers it, without building an FMU."""
-    from ..config import load_raw
-    from ..fmu.adapter import GearboxAdapter, make_build_info
+    from ..fmu.adapter import GearboxAdapter
 
-    return GearboxAdapter(make_build_info(load_raw(config)))
+    try:
+        text = Path(config).read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"config file {config} not found") from None
+    return GearboxAdapter(copy.deepcopy(_build_info(text, str(config))))
+
+
+@functools.lru_cache(maxsize=16)
+def _build_info(text: bytes, where: str) -> dict:
+    """make_build_info of a config file's content (a case's summary asks for it ~5 times:
+    ~11 ms each on the reference stage, most of it the config's validation). Keyed by the
+    content, so an edited file is read anew; callers get a deep copy."""
+    from ..fmu.adapter import make_build_info
+
+    try:
+        raw = tomllib.loads(text.decode())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{where}: invalid TOML: {e}") from None
+    return make_build_info(raw)
 
 
 def stage_constants(config: Path, parameters: dict | None = None) -> StageConstants:
