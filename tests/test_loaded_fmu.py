@@ -10,6 +10,10 @@ column must be equal bit for bit. The cases differ in a parameter that changes t
 reset would show. A case that fails (initialization refused; a master-side exception after
 initialization, which leaves the instance initialized and not terminated) must not change the
 next case either, and the reused instance must still deliver the FMU's log messages.
+
+The FMU's model for changed parameters comes from ``fmu.adapter.model_for`` (built once per
+process and parameter set, later calls get an unpickled copy): the references are run first
+on an emptied cache, so they build the model and the harness runs use the copies.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
+from fmu_gearbox.fmu import adapter
 from fmu_gearbox.studies import harness, loaded_fmu
 from fmu_gearbox.studies.scenario import load_scenario
 
@@ -61,6 +66,7 @@ def assert_identical(r: harness.RunResult, ref: np.ndarray) -> None:
 
 
 def test_reused_instance_gives_fresh_results_case_after_case(fmu, scn):
+    adapter._MODELS.clear()
     ref_default, ref_stiffer = fresh(fmu, scn), fresh(fmu, scn, STIFFER)
     # the parameter matters, so a leaked value would show
     assert not np.array_equal(ref_default["sun.tau"], ref_stiffer["sun.tau"])
@@ -108,3 +114,24 @@ def test_a_rebuilt_fmu_file_is_loaded_again(tmp_path, fmu, scn):
     r2 = harness.simulate(scn, path, progress=False)
     assert r1.completed and r2.completed
     assert all(np.array_equal(r1.df[c], r2.df[c]) for c in r1.df.columns)
+
+
+def test_model_for_gives_unshared_copies_of_the_build():
+    """A copy equal to a new build, array for array, that the caller may change freely."""
+    from fmu_gearbox.analysis.damping import build_model
+    from fmu_gearbox.config import parse_config
+    from fmu_gearbox.studies.scenario import fmu_adapter_for
+
+    ad = fmu_adapter_for(harness.DEFAULT_CONFIG)
+    ad.set_value("damping.ratio", 0.013)
+    raw = ad.config_raw()
+    adapter._MODELS.clear()
+    a = adapter.model_for(raw, "a.toml")
+    b = adapter.model_for(raw, "b.toml")
+    assert b.config.source == "b.toml" and a.config.source == "a.toml"
+    ref = build_model(parse_config(raw, "b.toml"))
+    assert b.config == ref.config
+    for name in ("M", "K", "C"):
+        assert np.array_equal(getattr(b, name), getattr(ref, name)), name
+    b.K[0, 0] += 1.0  # a caller changing its copy leaves the next copy alone
+    assert np.array_equal(adapter.model_for(raw, "c.toml").K, ref.K)

@@ -265,22 +265,19 @@ class GearboxAdapter:
 
     def _model(self):
         """The lumped model of the current parameters: the prebuilt one when they are the
-        build's, else built now; remembered with its config as ``self.model_raw``. Raises on
+        build's, else :func:`model_for` (built now, or a copy of this process's earlier build
+        of the same parameters); remembered with its config as ``self.model_raw``. Raises on
         invalid parameters."""
         raw = self.config_raw()
-        cfg = parse_config(raw, "FMU parameters")
         if self.prebuilt is None and self.prebuilt_path is not None and \
                 self.prebuilt_path.exists():
             with open(self.prebuilt_path, "rb") as f:
                 self.prebuilt = pickle.load(f)
         if self.prebuilt is not None and self.prebuilt[0] == raw:
+            parse_config(raw, "FMU parameters")  # validated as always
             model = self.prebuilt[1]
         else:
-            # imported only to rebuild: scipy.optimize loaded into an embedded interpreter
-            # corrupts the heap that Py_FinalizeEx frees at a C master's exit (gdb: in
-            # scipy _uarray's Function::clear), so the prebuilt path must not load it
-            from ..analysis.damping import build_model
-            model = build_model(cfg)
+            model = model_for(raw, "FMU parameters")
         self.model_raw = raw
         return model
 
@@ -433,6 +430,39 @@ class GearboxAdapter:
                 self.sim = Simulator(self._model())  # the model the state was saved with
             self.sim.set_state(s["sim"])
             self.sim.h = s["h"]
+
+
+# models built in this process: canonical SI raw config -> pickled model, newest last. A sweep's
+# worker builds each case's model in the FMU (initialization) and again for the case's summary
+# (studies.harness.scenario_model), 50-130 ms each on the reference stage; the second is a copy
+_MODELS: dict[str, bytes] = {}
+MODELS_KEPT = 8
+
+
+def model_for(raw: dict, source: str):
+    """``build_model(parse_config(raw, source))`` for an SI raw config, built once per process
+    and config: a later call gets a copy (unpickled, ~1 ms; no object shared between callers)
+    of the first build, with ``config.source`` set to ``source``. Raises what parse_config
+    and build_model raise (nothing is kept then)."""
+    # parse_config names the config after the source's stem when [meta] has no name
+    named = isinstance(raw.get("meta"), dict) and "name" in raw["meta"]
+    key = json.dumps([raw, None if named else Path(source).stem], sort_keys=True, default=repr)
+    blob = _MODELS.pop(key, None)
+    if blob is None:
+        # imported only to build: scipy.optimize loaded into an embedded interpreter corrupts
+        # the heap that Py_FinalizeEx frees at a C master's exit (gdb: in scipy _uarray's
+        # Function::clear), so the prebuilt path must not load it
+        from ..analysis.damping import build_model
+        model = build_model(parse_config(raw, source))
+        blob = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
+    else:
+        model = pickle.loads(blob)
+        if model.config is not None and model.config.source != source:
+            model = replace(model, config=replace(model.config, source=source))
+    _MODELS[key] = blob
+    while len(_MODELS) > MODELS_KEPT:
+        del _MODELS[next(iter(_MODELS))]
+    return model
 
 
 def load_build_info(resources: str | None) -> tuple[dict, object]:

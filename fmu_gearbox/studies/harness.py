@@ -346,8 +346,7 @@ def run_balance(r: RunResult, model) -> pd.DataFrame:
 def scenario_model(s: Scenario):
     """The lumped model of the scenario's stage: its config with the scenario's parameters
     and flange modes (the FMU's parameter mapping)."""
-    from ..analysis.damping import build_model
-    from ..config import parse_config
+    from ..fmu.adapter import model_for
     from .scenario import fmu_adapter_for
 
     ad = fmu_adapter_for(s.config)
@@ -355,7 +354,8 @@ def scenario_model(s: Scenario):
     for k, v in par.items():
         if k in ad.par:
             ad.set_value(k, v)
-    return build_model(parse_config(ad.config_raw(), str(s.config)))
+    # the FMU built this model at initialization in this process: model_for gives a copy
+    return model_for(ad.config_raw(), str(s.config))
 
 
 def write_results(r: RunResult, outdir: Path, plots: bool = True) -> dict:
