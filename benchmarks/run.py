@@ -18,7 +18,8 @@ For the 2.2 MW reference stage at the default internal step:
 * a row for the rated case at a non-default step (--also-h, default 2e-4 s) for comparison;
 * issue 19: the realistic config with the flexible ring (and with the rigid ring) through the
   FMU, libcosimpy against fmpy (masters.py), a Dask
-  campaign on 1 and os.cpu_count() workers (campaign.py), and the accuracy targets (the
+  campaign on 1 and os.cpu_count() workers (campaign.py: the cases through harness.simulate,
+  the FMU loaded once per worker process), and the accuracy targets (the
   step-convergence criterion at the default step, convergence.py, and ``fmu_gearbox regress``);
 * the issue's targets against these numbers (issue 19's, then issue 7's), each with met / not
   met and, when unmet, the reason in numbers.
@@ -416,7 +417,8 @@ def masters_ratio(fmu: str, runs: int, seconds: float) -> dict:
 
 def dask_campaign(fmu: str, cases_: int, duration: float) -> dict:
     """benchmarks/campaign.py on LocalClusters of 1 and os.cpu_count() workers: simulated s per
-    wall s of a load-case sweep through the FMU, and the scaling between them."""
+    wall s of a load-case sweep through the FMU (harness.simulate, as the sweeps run a case),
+    and the scaling between them."""
     from dask.distributed import Client, LocalCluster
 
     import campaign
