@@ -46,3 +46,13 @@ def modified(**changes) -> dict:
 @pytest.fixture(scope="session")
 def ref_model():
     return model_from(ref_raw())
+
+
+@pytest.fixture(scope="session")
+def ref_fmu(tmp_path_factory):
+    """The reference stage's FMU, built (or reused by its content stamp) in a session folder."""
+    from fmu_gearbox.studies import harness
+
+    return harness.ensure_fmu(harness.DEFAULT_CONFIG,
+                              out=tmp_path_factory.mktemp("fmu") / "PlanetaryGearbox.fmu",
+                              quiet=True)

@@ -33,10 +33,8 @@ STIFFER = {"damping.ratio": 0.02}  # the model is rebuilt: the fitted element da
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return harness.ensure_fmu(harness.DEFAULT_CONFIG,
-                              out=tmp_path_factory.mktemp("fmu") / "PlanetaryGearbox.fmu",
-                              quiet=True)
+def fmu(ref_fmu):
+    return ref_fmu
 
 
 @pytest.fixture(scope="module")
@@ -135,3 +133,14 @@ def test_model_for_gives_unshared_copies_of_the_build():
         assert np.array_equal(getattr(b, name), getattr(ref, name)), name
     b.K[0, 0] += 1.0  # a caller changing its copy leaves the next copy alone
     assert np.array_equal(adapter.model_for(raw, "c.toml").K, ref.K)
+
+
+def test_the_extracted_fmu_is_not_left_on_sys_path(fmu, scn):
+    """Instantiation puts the FMU's resources first on sys.path; the folder lives on now, and
+    processes spawned later (Dask LocalCluster workers inherit sys.path) imported the bundled
+    fmu_gearbox from it, which has no studies: their sweep cases failed."""
+    import sys
+
+    harness.simulate(scn, fmu, progress=False)
+    lf = loaded_fmu.load(fmu)
+    assert not [p for p in sys.path if str(p).startswith(lf.unzipdir)]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import atexit
 import shutil
+import sys
 import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -158,7 +159,21 @@ def log_to(sink: Callable[[int, object], None]):
 def take(lf: LoadedFMU):
     """An instance of ``lf`` in the Instantiated state: an idle one reset (a fresh slave
     object), or a new one (debug logging on, to the dispatcher). Raises if a new one cannot
-    be instantiated. Call inside :func:`log_to`."""
+    be instantiated. Call inside :func:`log_to`.
+
+    Instantiation puts the FMU's resources folder first on ``sys.path`` (the slave module,
+    planetary_gearbox_fmu.py, for its bundled fmu_gearbox). With fresh instances that folder
+    was deleted after each run; this one lives on, and processes started later (Dask's
+    LocalCluster workers get the parent's sys.path) would import the bundled fmu_gearbox, which
+    has no ``studies``, instead of this one. This process has its fmu_gearbox already and the
+    slave module stays imported, so the folder is taken off sys.path again."""
+    try:
+        return _take(lf)
+    finally:
+        sys.path[:] = [p for p in sys.path if not str(p).startswith(lf.unzipdir)]
+
+
+def _take(lf: LoadedFMU):
     from fmpy.fmi2 import FMU2Slave
 
     while True:
