@@ -224,6 +224,16 @@ def test_a_discarded_step_is_not_terminated_and_a_retry_continues_identically(fm
     inst.free()
 
 
+def _step_at(inst: Instance, t: float, h: float) -> int:
+    """doStep from communication point t (whatever the instance's time): status (0 = OK)."""
+    from fmpy.fmi1 import FMICallException
+    try:
+        inst.fmu.doStep(t, h)
+    except FMICallException as e:
+        return e.status
+    return 0
+
+
 def test_repeating_a_rejected_step_unchanged_reports_terminated(fmu_path, unzipped):
     """fmpy.simulate_fmu retries a discarded step with the same time, step and inputs as long
     as fmi2Terminated is false: the FMU, deterministic, says so on the repeat, so such a master
@@ -235,8 +245,19 @@ def test_repeating_a_rejected_step_unchanged_reports_terminated(fmu_path, unzipp
     inst.set(carrier__w_in=float("inf"))
     assert inst.step(1e-3) == 2 and not terminated(inst)
     assert inst.step(1e-3) == 2 and terminated(inst)  # the same call again
+    # the same values set again before the retry (fmpy's simulate_fmu applies its inputs before
+    # every retry): still a repeat; before, every set counted as a change and fmpy looped
+    inst.set(carrier__w_in=float("inf"))
+    assert inst.step(1e-3) == 2 and terminated(inst)
     inst.set(carrier__w_in=W20)
     assert inst.step(1e-3) == 0
+    # a step from the wrong time (an instance the master did not reset), retried with the
+    # same inputs set again: terminated on the repeat, not an endless retry
+    t_wrong = inst.t - 1e-3
+    inst.set(carrier__w_in=W20)
+    assert _step_at(inst, t_wrong, 1e-3) == 2 and not terminated(inst)
+    inst.set(carrier__w_in=W20)
+    assert _step_at(inst, t_wrong, 1e-3) == 2 and terminated(inst)
     inst.free()
 
 

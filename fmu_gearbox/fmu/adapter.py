@@ -109,7 +109,7 @@ class GearboxAdapter:
         self.stale = True  # a parameter or input changed since the last initial solution
         self.model_raw: dict | None = None  # config of the model self.sim runs
         self.init_error: str | None = None  # why the last initial solution failed
-        self.revision = 0  # counts set_value/set_state calls: tells a retry from a repeat
+        self.revision = 0  # counts changes by set_value and set_state: a retry from a repeat
         self.last_rejected = None  # (time, step, revision) of the last rejected doStep
         self.stuck = False  # after a rejected doStep: no retry can succeed
         self.messages: list[tuple[str, str]] = []  # (status, text) to be logged
@@ -124,19 +124,32 @@ class GearboxAdapter:
 
     # --- variable access -------------------------------------------------------------------
     def set_value(self, name: str, value) -> None:
-        """Store a value; never raises. Bad values are flagged and rejected later."""
-        self.revision += 1
+        """Store a value; never raises. Bad values are flagged and rejected later. Only a
+        change counts as a new revision: a master that sets the same inputs again before
+        retrying a rejected step (fmpy's simulate_fmu does, forever) repeats that step."""
         if not self.initialized:
             self.stale = True
         if name in self.inp:
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                self.bad[name] = f"input {name} = {value!r} (rule: finite number)"
+                why = f"input {name} = {value!r} (rule: finite number)"
+                if self.bad.get(name) != why:
+                    self.revision += 1
+                self.bad[name] = why
                 return
-            self.bad.pop(name, None)
-            self.inp[name] = float(value)
+            v = float(value)
+            if self.inp[name] != v or name in self.bad:
+                self.revision += 1
+                self.bad.pop(name, None)
+                self.inp[name] = v
             if not self.initialized:
                 self.inp_set.add(name)
             return
+        before = (self.par.get(name), self.bad.get(name))
+        self._set_parameter(name, value)
+        if (self.par.get(name), self.bad.get(name)) != before:
+            self.revision += 1
+
+    def _set_parameter(self, name: str, value) -> None:
         var = next((v for v in self.params if v.name == name), None)
         if var is None:
             self.messages.append(("error", f"{name} is not settable"))

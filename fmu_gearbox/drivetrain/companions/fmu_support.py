@@ -75,7 +75,7 @@ class VarStore:
         # current parameters and inputs by ``refresh`` on the first read after a change
         self.stale = True
         self.refresh = None
-        self.revision = 0  # counts set() calls and state restores: tells a retry from a repeat
+        self.revision = 0  # counts changes by set() and state restores: a retry from a repeat
         self.last_rejected = None  # (time, step, revision) of the last rejected doStep
 
     def get(self, name):
@@ -86,8 +86,15 @@ class VarStore:
         return self.v[name]
 
     def set(self, name, value) -> None:
+        """Store a value; only a change counts as a new revision (a master that sets the same
+        inputs again before retrying a rejected step repeats it: see fmu.adapter)."""
+        before = (self.v.get(name), self.bad.get(name))
+        self._set(name, value)
+        if (self.v.get(name), self.bad.get(name)) != before:
+            self.revision += 1
+
+    def _set(self, name, value) -> None:
         s = self.sigs[name]
-        self.revision += 1
         if not self.initialized:
             self.stale = True
         if s.causality == "parameter" and self.initialized and s.variability != "tunable":
