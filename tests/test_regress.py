@@ -12,10 +12,8 @@ from fmu_gearbox.studies import harness, regress
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return harness.ensure_fmu(harness.DEFAULT_CONFIG,
-                              out=tmp_path_factory.mktemp("fmu") / "PlanetaryGearbox.fmu",
-                              quiet=True)
+def fmu(ref_fmu):
+    return ref_fmu  # conftest: the reference FMU, built once per session
 
 
 def test_stored_references_pass(fmu):

@@ -44,10 +44,8 @@ GAUGE = {"thrust": "LSShftFxa", "shear_y": "LSShftFys", "shear_z": "LSShftFzs",
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return harness.ensure_fmu(harness.DEFAULT_CONFIG,
-                              out=tmp_path_factory.mktemp("fmu") / "PlanetaryGearbox.fmu",
-                              quiet=True)
+def fmu(ref_fmu):
+    return ref_fmu  # conftest: the reference FMU, built once per session
 
 
 @pytest.mark.parametrize("ext", [".out", ".outb"])

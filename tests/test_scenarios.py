@@ -46,10 +46,8 @@ def cycle_window(df, t0: float, t1: float):
 
 
 @pytest.fixture(scope="session")
-def fmu(tmp_path_factory):
-    return harness.ensure_fmu(harness.DEFAULT_CONFIG,
-                              out=tmp_path_factory.mktemp("fmu") / "PlanetaryGearbox.fmu",
-                              quiet=True)
+def fmu(ref_fmu):
+    return ref_fmu  # conftest: the reference FMU, built once per session
 
 
 @pytest.fixture(scope="session")
