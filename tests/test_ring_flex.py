@@ -461,3 +461,17 @@ def test_realistic_flexring_config_loads_balances_and_steps():
     assert np.all(np.isfinite(y))
     ring_tau = out(sim, y, "ring.tau")
     assert abs(ring_tau - (out(sim, y, "carrier.tau") + out(sim, y, "sun.tau"))) < 0.02 * tau_c
+
+
+def test_constant_stiffness_meshes_attach_at_the_pitch_point():
+    """mesh.model = "iso6336": the cells are fixed at the pitch point (s = kappa z), so the zone
+    attachment falls back to the pitch point's (no slope rows; the point-load residual), and the
+    constant terms equal those of an explicit attachment = "pitch_point"."""
+    raw = flex_raw()
+    raw["mesh"] = {**raw.get("mesh", {}), "model": "iso6336"}
+    zone = build_model(parse_config(raw)).rim
+    raw["ring"] = {**raw["ring"], "attachment": "pitch_point"}
+    pitch = build_model(parse_config(raw)).rim
+    assert not zone.slope and not pitch.slope
+    np.testing.assert_array_equal(zone.tab, pitch.tab)
+    np.testing.assert_array_equal(zone.ctab, pitch.ctab)

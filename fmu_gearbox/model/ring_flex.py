@@ -31,7 +31,8 @@ flank's constant term and a1 on its s slope (columns 0 and 1 of its structure ve
 residual spring is the unreduced rim's static compliance to a unit load spread over the path
 with the same weights, averaged over the path, less what the modes carry of it
 (ring_rim.zone_static). ``attachment = "pitch_point"``: the whole flank attaches at its pitch
-point (a0 = a(0), no slope; residual = the point-load residual there), the first model.
+point (a0 = a(0), no slope; residual = the point-load residual there), the first model; it
+is also what constant-stiffness meshes get (their cells sit at the pitch point).
 """
 from __future__ import annotations
 
@@ -257,7 +258,9 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
     ur_res = np.zeros_like(ctab)
     tab1 = np.zeros_like(tab)
     s_c = np.zeros(len(ring_f))
-    zone = rg.attachment == "zone"
+    # constant-stiffness meshes keep their cells fixed at the pitch point (s = kappa z): there
+    # the pitch-point attachment is the exact one
+    zone = rg.attachment == "zone" and bool(np.all(np.asarray(flanks.time_varying)[ring_f]))
     for r, f in enumerate(ring_f):
         P = np.asarray(flanks.pitch_point[f], float)
         n = np.asarray(flanks.normal[f], float)
