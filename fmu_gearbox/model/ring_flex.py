@@ -251,9 +251,6 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
     theta = np.zeros(len(ring_f))
     tab = np.zeros((len(ring_f), n_g + 1, m))
     has_res = getattr(modes, "residual", None) is not None and hasattr(B, "residual_at")
-    if rg.attachment == "zone" and not hasattr(B, "zone_static"):
-        raise ConfigError("ring.attachment = 'zone' (rule: needs the rim model's zone_static; "
-                          "use attachment = 'pitch_point')")
     ctab = np.zeros((len(ring_f) if has_res else 0, n_g + 1))
     ur_res = np.zeros_like(ctab)
     tab1 = np.zeros_like(tab)
@@ -261,6 +258,9 @@ def build_ring_flex(cfg: StageConfig, stage, flanks, fl_G: np.ndarray, n0: int) 
     # constant-stiffness meshes keep their cells fixed at the pitch point (s = kappa z): there
     # the pitch-point attachment is the exact one
     zone = rg.attachment == "zone" and bool(np.all(np.asarray(flanks.time_varying)[ring_f]))
+    if zone and not hasattr(B, "zone_static"):
+        raise ConfigError("ring.attachment = 'zone' (rule: needs the rim model's zone_static; "
+                          "use attachment = 'pitch_point')")
     for r, f in enumerate(ring_f):
         P = np.asarray(flanks.pitch_point[f], float)
         n = np.asarray(flanks.normal[f], float)

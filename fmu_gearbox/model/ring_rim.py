@@ -349,13 +349,18 @@ def _load_vector(spec: RimSpec, angles, F_r, F_t, r_load) -> np.ndarray:
     return (F_r @ P[:, 0, :] + F_t @ (P[:, 1, :] - (spec.radius_neutral - r) * P[:, 2, :]))
 
 
+def _require_supports(spec: RimSpec) -> None:
+    """ConfigError unless the rim is supported: a static solve needs some k > 0."""
+    if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
+        raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs supports")
+
+
 def rim_static(spec: RimSpec, angles, F_r, F_t, r_load: float | None = None) -> RimField:
     """Static displacement of the unreduced rim under point forces F_r (outward) and F_t (along
     +theta) [N] at angles [rad] (housing frame), applied at radius r_load [m] (default R, the
     neutral axis). The rim must be supported (some k > 0)."""
     M, K, dofs = rim_matrices(spec)
-    if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
-        raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs supports")
+    _require_supports(spec)
     f = _load_vector(spec, angles, F_r, F_t, r_load)
     u = np.linalg.solve(K, f)
     return RimField(u, dofs, _support_reaction(spec) @ u if spec.n_supports else
@@ -369,10 +374,8 @@ def _stiffness_factor(spec: RimSpec):
     """Cholesky factor of the supported rim's K and its DOF layout (cached for the last few
     specs: every ring flank's zone, and the model's second assembly, solve with the same K)."""
     if spec not in _FACTOR_CACHE:
+        _require_supports(spec)
         _, K, dofs = rim_matrices(spec)
-        if spec.k_radial <= 0.0 and spec.k_tangential <= 0.0:
-            raise ConfigError("ring rim: k_radial = k_tangential = 0: a static solve needs "
-                              "supports")
         if len(_FACTOR_CACHE) >= 4:
             _FACTOR_CACHE.pop(next(iter(_FACTOR_CACHE)))
         _FACTOR_CACHE[spec] = (cho_factor(K), dofs)

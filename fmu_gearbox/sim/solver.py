@@ -353,12 +353,9 @@ class Simulator:
         rf, nm, N = self.rim, self.names, self.model.n_planets
         fl = self.model.flanks
         pl = fl.planet[rf.flanks]
-        # per planet, its drive ring flank's rim row, its slope row (-1: none) and the zone's
-        # weight centroid along s [m] (k_rp_eff takes the rim's approach there)
+        # per planet, its drive ring flank and that zone's weight centroid along s [m]
+        # (k_rp_eff takes the rim's approach there)
         rows = [int(np.flatnonzero((pl == j) & ~fl.back[rf.flanks])[0]) for j in range(N)]
-        nr = len(rf.flanks)
-        slope = len(self._rim[0]) > nr
-        rows1 = [r + nr if slope else -1 for r in rows]
         s_c = [float(rf.s_centroid[r]) for r in rows]
         n_out = len(rim_output_names(self.model))
         real = dict(react=rf.react, rim_c=self._rim_c,
@@ -368,10 +365,9 @@ class Simulator:
                     keff_s=np.asarray(s_c, float))
         ints = dict(isc=[n_out] + [nm.index(k) for k in ("ring.tau", "ring.F_x", "ring.F_y",
                                                           "power.dissipated")],
-                    res_planet=pl[:rf.n_res], keff_row=rows,
+                    res_planet=pl[:rf.n_res], keff_flank=rf.flanks[rows],
                     i_fn=[nm.index(f"mesh.rp[{j + 1}].F_n") for j in range(N)],
-                    i_k=[nm.index(f"mesh.rp[{j + 1}].k") for j in range(N)],
-                    keff_row1=rows1)
+                    i_k=[nm.index(f"mesh.rp[{j + 1}].k") for j in range(N)])
         return (kernel.pack(kernel.RIM_OUT_REAL, real, np.float64) +
                 kernel.pack(kernel.RIM_OUT_INT, ints, np.int64))
 

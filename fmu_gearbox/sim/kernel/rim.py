@@ -179,22 +179,21 @@ def rim_rho(rho, rim_fl, Gm, nres, prev_active, active, r):
 RIM_OUT_REAL = (("react", 2), ("rim_c", 1), ("support_force", 2), ("ur_tab", 2), ("ur_res", 2),
                 ("planets", 1), ("keff_s", 1))
 # int fields: [number of rim outputs, index of ring.tau, ring.F_x, ring.F_y, power.dissipated];
-# the planet of each residual coordinate's flank; per planet its drive ring flank's rim row,
-# the index of its mesh.rp F_n and k outputs; per planet the drive flank's slope row (-1: none)
-RIM_OUT_INT = (("isc", 1), ("res_planet", 1), ("keff_row", 1), ("i_fn", 1), ("i_k", 1),
-               ("keff_row1", 1))
+# the planet of each residual coordinate's flank; per planet its drive ring flank, the index of
+# its mesh.rp F_n and k outputs
+RIM_OUT_INT = (("isc", 1), ("res_planet", 1), ("keff_flank", 1), ("i_fn", 1), ("i_k", 1))
 
 
 @njit(**JIT)
-def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
+def rim_outputs(x, v, phi, g_rim, nres, ob, ol, oi, il, y):
     """The flexible ring's outputs, in place in y (solver.rim_output_names; docs/model.md §5f):
     the housing reaction (ring.tau, ring.F_x, ring.F_y) from the supports' resultant on the
     rim in place of the inert ring body's, the modal damping added to power.dissipated, then at
     the end of y: ring.support[k].F_r, .F_t [N], ring.u_r_at_p[j] [m] (modal and residual
     radial deflection at planet j's angle, carrier angle phi) and ring.k_rp_eff[j] [N/m]
     (planet j's ring mesh in series with the rim: F_n / (F_n / k - d), d the rim's share of
-    its drive flank's approach with the attachment Gm, at the zone's weight centroid; k where
-    F_n <= 0 or k <= 0)."""
+    its drive flank's approach at the zone's weight centroid, from the rim's share g_rim (F, 3)
+    of the flank kinematics (rim_kinematics); k where F_n <= 0 or k <= 0)."""
     react = _v2(ob, ol[0])
     rim_c = _v1(ob, ol[1])
     sf = _v2(ob, ol[2])
@@ -203,12 +202,11 @@ def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
     planets = _v1(ob, ol[5])
     isc = _v1(oi, il[0])
     res_pl = _v1(oi, il[1])
-    rows = _v1(oi, il[2])
+    keff_f = _v1(oi, il[2])
     i_fn = _v1(oi, il[3])
     i_k = _v1(oi, il[4])
     keff_s = _v1(ob, ol[6])
-    rows1 = _v1(oi, il[5])
-    m = Gm.shape[1]
+    m = react.shape[1]
     n0 = x.shape[0] - m - nres
     # housing reaction and modal damping (the ring body's in-plane coordinates carry nothing)
     r0 = 0.0
@@ -247,18 +245,8 @@ def rim_outputs(x, v, phi, Gm, nres, ob, ol, oi, il, y):
         y[o + j] = acc
     o += N
     for j in range(N):
-        q = rows[j]
-        d = 0.0
-        for k in range(m):
-            d += Gm[q, k] * x[n0 + k]
-        if nres > 0:
-            d += x[n0 + m + q]
-        q1 = rows1[j]
-        if q1 >= 0:  # the slope at the zone's weight centroid keff_s[j]
-            d1 = 0.0
-            for k in range(m):
-                d1 += Gm[q1, k] * x[n0 + k]
-            d += keff_s[j] * d1
+        f = keff_f[j]
+        d = g_rim[f, 0] + keff_s[j] * g_rim[f, 1]  # at the zone's weight centroid keff_s[j]
         fn = y[i_fn[j]]
         kk = y[i_k[j]]
         y[o + j] = fn / (fn / kk - d) if (fn > 0.0 and kk > 0.0) else kk

@@ -503,5 +503,5 @@ def advance_outputs(n_steps, h, x, v, a, phi_f, fprev, u0, u1, J0inv, W, Q, rb, 
             yk[nk - 3 - N + j] = shares[j]
         khbeta_cycle_mean(kg_buf, kg_idx, kh_buf, window, nz, mo.shape[1], yk)
     if rim_on:
-        rim_outputs(x, v, x[ic], Gm, kres.shape[0], rim_ob, rim_ol, rim_oi, rim_il, y)
+        rim_outputs(x, v, x[ic], rim_g[0], kres.shape[0], rim_ob, rim_ol, rim_oi, rim_il, y)
     return 0
